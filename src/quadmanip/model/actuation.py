@@ -41,9 +41,7 @@ def generalized_force(
     return np.concatenate([u_p, u_phi, np.asarray(joint_torques, dtype=float)], axis=-1)
 
 
-def allocate(
-    q: np.ndarray, u: np.ndarray, mixer_pinv: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
+def allocate(q: np.ndarray, u: np.ndarray, mixer_pinv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Eq. (70): F = Ω⁺ [R_b⁻¹ u_f; Q⁻ᵀ u_τ]; the joint torques pass through.
 
     Ω's first two rows are zero, so Ω⁺ keeps only the body-z part of R_bᵀ u_f: the total
@@ -53,9 +51,9 @@ def allocate(
     u = np.asarray(u, dtype=float)
     euler = q[..., 3:6]
     force_body = np.einsum("...ji,...j->...i", rotation_body(euler), u[..., 0:3])
-    torque_body = np.linalg.solve(
-        np.swapaxes(euler_rate_matrix(euler), -1, -2), u[..., 3:6, None]
-    )[..., 0]
+    torque_body = np.linalg.solve(np.swapaxes(euler_rate_matrix(euler), -1, -2), u[..., 3:6, None])[
+        ..., 0
+    ]
     wrench = np.concatenate([force_body, torque_body], axis=-1)
     return wrench @ mixer_pinv.T, u[..., 6:]
 

@@ -8,6 +8,7 @@ from quadmanip.model.spec import (
     AerialManipulatorSpec,
     Joint,
     Link,
+    Mat3,
     Quadrotor,
     RigidBody,
     solid_cylinder,
@@ -16,6 +17,11 @@ from quadmanip.model.spec import (
 
 GRAVITY = 9.81
 LINK_RADIUS = 0.03  # Table 1 gives link 1's radius; link 2's is lost in the text (errata 5)
+
+
+def diagonal(a: float, b: float, c: float) -> Mat3:
+    """A diagonal inertia tensor."""
+    return ((a, 0.0, 0.0), (0.0, b, 0.0), (0.0, 0.0, c))
 
 
 def paper_arm() -> tuple[Link, ...]:
@@ -54,9 +60,7 @@ def paper_quadrotor() -> Quadrotor:
 
     The paper gives no drag factor c; 0.05 is our choice (errata 6).
     """
-    return Quadrotor(
-        mass=1.0, inertia=(1.0, 1.0, 2.48), arm_length=0.4, drag_factor=0.05
-    )
+    return Quadrotor(mass=1.0, inertia=diagonal(1.0, 1.0, 2.48), arm_length=0.4, drag_factor=0.05)
 
 
 def paper_spec(component: bool = False, strict: bool = False) -> AerialManipulatorSpec:
@@ -79,7 +83,7 @@ def physical_quadrotor() -> Quadrotor:
     """
     return Quadrotor(
         mass=1.0,
-        inertia=(0.02, 0.02, 0.039),
+        inertia=diagonal(0.02, 0.02, 0.039),
         arm_length=0.4,
         drag_factor=0.05,
         thrust_min=0.0,
@@ -125,9 +129,7 @@ def three_joint_spec(component: bool = False) -> AerialManipulatorSpec:
             name="link3",
         ),
     )
-    comp = (
-        thin_square_plate(0.2, 0.3, normal_axis=0, com=(0.0, 0.05, -0.18)) if component else None
-    )
+    comp = thin_square_plate(0.2, 0.3, normal_axis=0, com=(0.0, 0.05, -0.18)) if component else None
     return AerialManipulatorSpec(
         quadrotor=physical_quadrotor(),
         links=links,

@@ -49,6 +49,8 @@ class _Batched:
             arr = arr.reshape(shape[0], n, shape[1]).transpose(1, 0, 2)
             if shape[1] == 1:
                 arr = arr[..., 0]
+            if shape == (1, 1):  # a scalar (K, U): shape () per agent, (n,) for a batch
+                arr = arr[..., 0]
             results.append(arr[0] if single else arr)
         return results
 
@@ -70,15 +72,11 @@ class AerialManipulator:
         self._sym = sym
         q, qd = sym.q, sym.qd
         opts = {"cse": True}
-        terms = ca.Function(
-            "terms", [q, qd], [sym.mass_matrix, sym.coriolis, sym.gravity], opts
-        )
+        terms = ca.Function("terms", [q, qd], [sym.mass_matrix, sym.coriolis, sym.gravity], opts)
         self._terms = _Batched(compile_function(terms))
         self._mass = _Batched(ca.Function("mass", [q], [sym.mass_matrix], opts))
         self._gravity = _Batched(ca.Function("gravity", [q], [sym.gravity], opts))
-        self._energy = _Batched(
-            ca.Function("energy", [q, qd], [sym.kinetic, sym.potential], opts)
-        )
+        self._energy = _Batched(ca.Function("energy", [q, qd], [sym.kinetic, sym.potential], opts))
         self._coriolis = _Batched(ca.Function("coriolis", [q, qd], [sym.coriolis], opts))
 
     # ----------------------------------------------------------------- constructors
@@ -154,9 +152,7 @@ class AerialManipulator:
     def blocks(self, matrix: np.ndarray) -> dict[str, np.ndarray]:
         """Split M or C into M11 … M33 of eq. (33) (keys '11', '12', …)."""
         s = self.block_slices
-        return {
-            f"{i + 1}{j + 1}": matrix[..., s[i], s[j]] for i in range(3) for j in range(3)
-        }
+        return {f"{i + 1}{j + 1}": matrix[..., s[i], s[j]] for i in range(3) for j in range(3)}
 
     # ----------------------------------------------------------------- geometry
     @cached_property

@@ -137,9 +137,7 @@ class Quadrotor:
                 f"quadrotor.arm_length: must be a positive length in m, got {self.arm_length!r}"
             )
         if not math.isfinite(self.drag_factor) or self.drag_factor <= 0.0:
-            raise ModelError(
-                f"quadrotor.drag_factor: must be positive, got {self.drag_factor!r}"
-            )
+            raise ModelError(f"quadrotor.drag_factor: must be positive, got {self.drag_factor!r}")
         lo, hi = self.thrust_min, self.thrust_max
         if lo is not None and hi is not None and lo >= hi:
             raise ModelError(

@@ -36,9 +36,7 @@ def sx_euler_rate_matrix(phi: ca.SX, theta: ca.SX) -> ca.SX:
 
 def sx_axis_angle(axis: np.ndarray, angle: ca.SX) -> ca.SX:
     """Rodrigues' rotation about a constant unit axis."""
-    k = ca.DM(
-        [[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]]
-    )
+    k = ca.DM([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
     return ca.DM.eye(3) + ca.sin(angle) * k + (1 - ca.cos(angle)) * (k @ k)
 
 

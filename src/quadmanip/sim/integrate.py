@@ -1,0 +1,309 @@
+"""Time integration of the closed loop, continuous or sampled-data, with logging and events.
+
+* Continuous: the closed loop of Sec. 4 is one ODE, stepped by a scipy ``OdeSolver``
+  (LSODA, BDF, Radau for the stiff paper gains, errata 16; RK45/DOP853; or fixed-step RK4).
+  Logged samples come from the solver's dense output, so the log rate is independent of
+  the step size.
+* Sampled: the controller runs at a fixed rate and its rotor thrusts and joint torques are
+  held (zero-order hold) while the plant is integrated by RK4 sub-steps.
+
+Both stop at the first event (collision, flip, divergence) and on KeyboardInterrupt,
+keeping everything logged so far.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.integrate as si
+
+from quadmanip.sim.monitor import Monitor
+from quadmanip.sim.result import Event
+from quadmanip.sim.team import Signals, Team
+
+SOLVERS: dict[str, type[si.OdeSolver]] = {
+    "LSODA": si.LSODA,
+    "BDF": si.BDF,
+    "Radau": si.Radau,
+    "RK45": si.RK45,
+    "DOP853": si.DOP853,
+}
+
+
+@dataclass
+class Log:
+    """Samples accumulated during a run."""
+
+    time: list[float] = field(default_factory=list)
+    state: list[np.ndarray] = field(default_factory=list)
+    euler_desired: list[np.ndarray] = field(default_factory=list)
+    rotor_thrusts: list[np.ndarray] = field(default_factory=list)
+    joint_torques: list[np.ndarray] = field(default_factory=list)
+    joint_targets: list[np.ndarray] = field(default_factory=list)
+    saturated: list[np.ndarray] = field(default_factory=list)
+    events: list[Event] = field(default_factory=list)
+    steps: int = 0
+    rhs_evaluations: int = 0
+    min_step_distance: float = math.inf
+    status: str = "completed"
+
+    def record(self, t: float, x: np.ndarray, sig: Signals) -> None:
+        self.time.append(float(t))
+        self.state.append(x.copy())
+        self.euler_desired.append(sig.control.euler_desired.copy())
+        self.rotor_thrusts.append(sig.actuation.rotor_thrusts.copy())
+        self.joint_torques.append(sig.actuation.joint_torques.copy())
+        self.joint_targets.append(sig.control.joint_targets.copy())
+        self.saturated.append(sig.actuation.saturated.copy())
+
+
+Progress = Callable[[float], None]
+
+
+def _sample_times(t_end: float, dt: float) -> np.ndarray:
+    n = int(math.floor(t_end / dt + 1e-9))
+    times = np.arange(n + 1) * dt
+    if t_end - times[-1] > 1e-9:
+        times = np.append(times, t_end)
+    return times
+
+
+def _stop(log: Log, event: Event) -> None:
+    log.events.append(event)
+    log.status = event.kind
+
+
+def _first_bad_time(
+    interp: Callable[[float], np.ndarray], t0: float, t1: float, bad: Callable[[float], bool]
+) -> float:
+    """Bisection for the earliest time in (t0, t1] where ``bad`` holds (bad(t1) is true)."""
+    lo, hi = t0, t1
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        if bad(mid):
+            hi = mid
+        else:
+            lo = mid
+        if hi - lo < 1e-9:
+            break
+    return hi
+
+
+def run_continuous(
+    team: Team,
+    x0: np.ndarray,
+    t_end: float,
+    sample_dt: float,
+    monitor: Monitor,
+    method: str = "LSODA",
+    rtol: float = 1e-6,
+    atol: float = 1e-8,
+    max_step: float = 0.05,
+    fixed_dt: float = 1e-3,
+    progress: Progress | None = None,
+) -> Log:
+    """Integrate the continuous closed loop from x0 on [0, t_end]."""
+    log = Log()
+    shape = x0.shape
+
+    def fun(t: float, y: np.ndarray) -> np.ndarray:
+        log.rhs_evaluations += 1
+        dx, _ = team.derivative(t, y.reshape(shape))
+        return dx.ravel()
+
+    samples = _sample_times(t_end, sample_dt)
+    log.record(0.0, x0, team.derivative(0.0, x0)[1])
+    next_sample = 1
+    event = monitor.check(0.0, x0)
+    if event is not None:
+        _stop(log, event)
+        return log
+    if method == "RK4":
+        stepper: _Stepper = _RK4(fun, x0.ravel(), t_end, fixed_dt)
+    else:
+        solver = SOLVERS[method](
+            fun, 0.0, x0.ravel(), t_end, rtol=rtol, atol=atol, max_step=max_step
+        )
+        stepper = _ScipyStepper(solver)
+    try:
+        while stepper.t < t_end:
+            t_old = stepper.t
+            message = stepper.step()
+            if message is not None:
+                _stop(log, Event("diverged", t_old, (), f"solver failed: {message}"))
+                break
+            log.steps += 1
+            t_new = stepper.t
+            x_new = stepper.y.reshape(shape)
+            interp = stepper.dense()
+
+            def state_at(t: float, interp=interp) -> np.ndarray:
+                return np.asarray(interp(t)).reshape(shape)
+
+            event = monitor.check(t_new, x_new)
+            t_stop = t_new
+            if event is not None:
+                t_stop = _first_bad_time(
+                    interp, t_old, t_new, lambda t: monitor.check(t, state_at(t)) is not None
+                )
+                event = monitor.check(t_stop, state_at(t_stop)) or event
+            while next_sample < len(samples) and samples[next_sample] <= t_stop + 1e-12:
+                ts = float(samples[next_sample])
+                xs = x_new if abs(ts - t_new) < 1e-12 else state_at(ts)
+                log.record(ts, xs, team.derivative(ts, xs)[1])
+                next_sample += 1
+            if team.n > 1:
+                log.min_step_distance = min(log.min_step_distance, monitor.min_distance(x_new))
+            if event is not None:
+                xe = state_at(t_stop)
+                if log.time[-1] < t_stop - 1e-12:
+                    log.record(t_stop, xe, team.derivative(t_stop, xe)[1])
+                event.time = t_stop
+                _stop(log, event)
+                break
+            if progress is not None:
+                progress(t_new)
+    except KeyboardInterrupt:
+        _stop(log, Event("interrupted", stepper.t, (), "interrupted by the user"))
+    return log
+
+
+def run_sampled(
+    team: Team,
+    x0: np.ndarray,
+    t_end: float,
+    rate: float,
+    sample_dt: float,
+    monitor: Monitor,
+    plant_dt: float = 1e-3,
+    use_desired_rate: bool = True,
+    progress: Progress | None = None,
+) -> Log:
+    """Sampled-data control at ``rate`` Hz (zero-order hold), plant by RK4 sub-steps."""
+    log = Log()
+    period = 1.0 / rate
+    n_periods = int(math.floor(t_end / period + 1e-9))
+    sub = max(1, int(math.ceil(period / plant_dt - 1e-9)))
+    h = period / sub
+    log_every = max(1, int(round(sample_dt / period)))
+    x = x0.copy()
+    prev_euler_d: np.ndarray | None = None
+    prev_qd: np.ndarray | None = None
+    n_dof = team.n_dof
+    try:
+        for k in range(n_periods + 1):
+            t = k * period
+            q, qd = x[:, :n_dof], x[:, n_dof : 2 * n_dof]
+            terms = team.robot.dynamics_terms(q, qd)
+            acc = None
+            if team.controller.law == "full" and prev_qd is not None:
+                acc = (qd - prev_qd) / period
+            memory = prev_euler_d if use_desired_rate else None
+            sig = team.control(t, x, terms, memory, period, acc)
+            if memory is None and use_desired_rate:
+                # first sample: no previous φ_d, so φ̇_d = 0
+                sig = team.control(t, x, terms, sig.control.euler_desired, period, acc)
+            prev_euler_d = sig.control.euler_desired
+            prev_qd = qd.copy()
+            if k % log_every == 0 or k == n_periods:
+                log.record(t, x, sig)
+            event = monitor.check(t, x)
+            if event is not None:
+                _stop(log, event)
+                break
+            if k == n_periods:
+                break
+            act = sig.actuation
+            for _ in range(sub):
+                k1 = team.plant_derivative(x, act)
+                k2 = team.plant_derivative(x + 0.5 * h * k1, act)
+                k3 = team.plant_derivative(x + 0.5 * h * k2, act)
+                k4 = team.plant_derivative(x + h * k3, act)
+                x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+                log.rhs_evaluations += 4
+            log.steps += 1
+            if x.shape[0] > 1:
+                log.min_step_distance = min(log.min_step_distance, monitor.min_distance(x))
+            if progress is not None:
+                progress(t + period)
+    except KeyboardInterrupt:
+        _stop(log, Event("interrupted", k * period, (), "interrupted by the user"))
+    return log
+
+
+class _Stepper:
+    """One step at a time with a dense output over the last step."""
+
+    t: float
+    y: np.ndarray
+
+    def step(self) -> str | None:
+        raise NotImplementedError
+
+    def dense(self) -> Callable[[float], np.ndarray]:
+        raise NotImplementedError
+
+
+class _ScipyStepper(_Stepper):
+    def __init__(self, solver: si.OdeSolver) -> None:
+        self.solver = solver
+
+    @property
+    def t(self) -> float:  # type: ignore[override]
+        return float(self.solver.t)
+
+    @property
+    def y(self) -> np.ndarray:  # type: ignore[override]
+        return self.solver.y
+
+    def step(self) -> str | None:
+        msg = self.solver.step()
+        return None if self.solver.status != "failed" else str(msg)
+
+    def dense(self) -> Callable[[float], np.ndarray]:
+        return self.solver.dense_output()
+
+
+class _RK4(_Stepper):
+    """Classical fixed-step RK4 with cubic Hermite dense output."""
+
+    def __init__(self, fun: Callable, y0: np.ndarray, t_end: float, dt: float) -> None:
+        self.fun, self.t_end, self.dt = fun, t_end, dt
+        self.t, self.y = 0.0, y0.copy()
+        self.f = fun(0.0, y0)
+        self._prev: tuple[float, np.ndarray, np.ndarray] = (0.0, y0, self.f)
+
+    def step(self) -> str | None:
+        h = min(self.dt, self.t_end - self.t)
+        t, y, f = self.t, self.y, self.f
+        k2 = self.fun(t + h / 2, y + h / 2 * f)
+        k3 = self.fun(t + h / 2, y + h / 2 * k2)
+        k4 = self.fun(t + h, y + h * k3)
+        self._prev = (t, y, f)
+        self.y = y + h / 6 * (f + 2 * k2 + 2 * k3 + k4)
+        self.t = t + h
+        self.f = self.fun(self.t, self.y)
+        return None
+
+    def dense(self) -> Callable[[float], np.ndarray]:
+        t0, y0, f0 = self._prev
+        t1, y1, f1 = self.t, self.y, self.f
+        h = t1 - t0
+
+        def interp(t: float) -> np.ndarray:
+            s = (t - t0) / h
+            h00 = 2 * s**3 - 3 * s**2 + 1
+            h10 = s**3 - 2 * s**2 + s
+            h01 = -2 * s**3 + 3 * s**2
+            h11 = s**3 - s**2
+            return h00 * y0 + h10 * h * f0 + h01 * y1 + h11 * h * f1
+
+        return interp
+
+
+def wall_clock() -> float:
+    return time.perf_counter()
