@@ -28,29 +28,45 @@ ArrayLike = Any
 
 
 class _Batched:
-    """A CasADi function of column vectors, called on ``(n, k)`` numpy rows."""
+    """A CasADi function of column vectors, called on ``(n, k)`` numpy rows.
+
+    CasADi stores matrices column-major, so a C-ordered ``(n, k)`` array is exactly the
+    ``(k, n)`` input of ``Function.map(n)``, and an output block of shape ``(r, c)`` per
+    agent lands in a C-ordered ``(n, c, r)`` array. CasADi reads and writes those numpy
+    buffers directly (``Function.buffer``): no copies or conversions per call.
+    """
 
     def __init__(self, fun: ca.Function) -> None:
         self.fun = fun
-        self._maps: dict[int, ca.Function] = {}
+        self._buffers: dict[int, tuple[Any, Any]] = {}
+        self._shapes = [fun.size_out(k) for k in range(fun.n_out())]
+
+    def _buffer(self, n: int) -> tuple[Any, Any]:
+        if n not in self._buffers:
+            mapped = self.fun if n == 1 else self.fun.map(n)
+            self._buffers[n] = mapped.buffer()
+        return self._buffers[n]
 
     def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
         arrays = [np.asarray(a, dtype=float) for a in args]
         single = arrays[0].ndim == 1
-        rows = [a.reshape(1, -1) if a.ndim == 1 else a for a in arrays]
+        rows = [np.ascontiguousarray(a.reshape(-1, a.shape[-1])) for a in arrays]
         n = rows[0].shape[0]
-        fun = self.fun if n == 1 else self._maps.setdefault(n, self.fun.map(n))
-        outs = fun(*[r.T for r in rows])
-        outs = outs if isinstance(outs, tuple) else (outs,)
-        results = []
+        buf, trigger = self._buffer(n)
+        for k, row in enumerate(rows):
+            buf.set_arg(k, memoryview(row))
+        outs = [np.empty((n, c, r)) for (r, c) in self._shapes]
         for k, out in enumerate(outs):
-            shape = self.fun.size_out(k)
-            arr = np.asarray(out.full() if hasattr(out, "full") else out, dtype=float)
-            arr = arr.reshape(shape[0], n, shape[1]).transpose(1, 0, 2)
-            if shape[1] == 1:
-                arr = arr[..., 0]
-            if shape == (1, 1):  # a scalar (K, U): shape () per agent, (n,) for a batch
-                arr = arr[..., 0]
+            buf.set_res(k, memoryview(out))
+        trigger()
+        results = []
+        for (r, c), out in zip(self._shapes, outs, strict=True):
+            if c == 1 and r == 1:  # a scalar (K, U): shape () per agent, (n,) for a batch
+                arr = out[:, 0, 0]
+            elif c == 1:
+                arr = out[:, 0, :]
+            else:
+                arr = out.transpose(0, 2, 1)
             results.append(arr[0] if single else arr)
         return results
 
