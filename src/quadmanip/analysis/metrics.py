@@ -123,12 +123,16 @@ def tilt_deg(result: Any) -> np.ndarray:
 
 
 def joint_error(result: Any) -> np.ndarray:
-    """(T,) max over agents and joints of |α − α_d(t)| in rad (NaN without joints)."""
+    """(T,) max over agents and joints of |α − α_d,final| in rad (NaN without joints).
+
+    Measured against the final target (the last logged α_d), so ``joint_time`` is when the
+    arms reach the assembly pose, whether α_d arrived as a step or a ramp.
+    """
     alpha = np.asarray(result.joints, dtype=float)
     target = np.asarray(result.joint_targets, dtype=float)
     if alpha.ndim < 3 or alpha.shape[-1] == 0 or alpha.shape[1] == 0:
         return np.full(alpha.shape[0], np.nan)
-    return np.abs(alpha - target).reshape(alpha.shape[0], -1).max(axis=1)
+    return np.abs(alpha - target[-1]).reshape(alpha.shape[0], -1).max(axis=1)
 
 
 def settling_time(time: np.ndarray, error: np.ndarray, tolerance: float) -> float | None:

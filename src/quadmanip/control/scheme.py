@@ -101,9 +101,11 @@ class DistributedController:
         """Evaluate every law for all agents.
 
         ``terms`` = (M, C, G) at (q, q̇). (64) needs φ̇_d, which nothing can measure
-        (errata 9): it is taken as (φ_d − z)/τ, where z is a first-order filter state of
-        φ_d with time constant τ (continuous runs) or the previous sample's φ_d with τ
-        the control period (sampled runs); ``euler_memory`` None means φ̇_d = 0.
+        (errata 9): it is taken as (φ_d − z)/τ, where z is a first-order low-pass filter
+        state of φ_d with time constant τ (a "dirty derivative"; continuous runs integrate
+        it, sampled runs discretise it exactly); ``euler_memory`` None means φ̇_d = 0.
+        A plain backward difference of φ_d between samples is not used: φ_d depends on
+        φ̇ through C12 φ̇, and differencing it at 2 kHz flips Example 2 within 0.6 s.
         ``acc`` is the estimated q̈ for the full law.
         """
         mass, cor, grav = terms

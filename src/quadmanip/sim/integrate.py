@@ -191,7 +191,8 @@ def run_sampled(
     h = period / sub
     log_every = max(1, int(round(sample_dt / period)))
     x = x0.copy()
-    prev_euler_d: np.ndarray | None = None
+    prev_euler_d: np.ndarray | None = None  # filter state z of φ_d: φ̇_d = (φ_d − z)/τ
+    blend = 1.0 - math.exp(-period / team.tau)
     prev_qd: np.ndarray | None = None
     n_dof = team.n_dof
     try:
@@ -202,12 +203,15 @@ def run_sampled(
             acc = None
             if team.controller.law == "full" and prev_qd is not None:
                 acc = (qd - prev_qd) / period
+            if use_desired_rate and prev_euler_d is None:
+                # first sample: the filter starts at rest on φ_d, so φ̇_d = 0
+                first = team.control(t, x, terms, None, team.tau, acc)
+                prev_euler_d = first.control.euler_desired
             memory = prev_euler_d if use_desired_rate else None
-            sig = team.control(t, x, terms, memory, period, acc)
-            if memory is None and use_desired_rate:
-                # first sample: no previous φ_d, so φ̇_d = 0
-                sig = team.control(t, x, terms, sig.control.euler_desired, period, acc)
-            prev_euler_d = sig.control.euler_desired
+            sig = team.control(t, x, terms, memory, team.tau, acc)
+            if prev_euler_d is not None:
+                # the same first-order filter as the continuous runs, discretised exactly
+                prev_euler_d = prev_euler_d + blend * (sig.control.euler_desired - prev_euler_d)
             prev_qd = qd.copy()
             if k % log_every == 0 or k == n_periods:
                 log.record(t, x, sig)
