@@ -144,3 +144,13 @@ def test_cli_run_writes_summary_trajectories_and_figures(tmp_path, capsys) -> No
     rc = main(["run", "example1", "--duration", "1", "--out", str(out), "--quiet"])
     assert rc == 2
     assert "--overwrite" in capsys.readouterr().err
+
+
+def test_full_law_runs_and_differs_from_the_simplified_law() -> None:
+    """(45)/(64)/(72) with q̈ estimated by a filter of q̇: stable, and not the same as (76)-(78)."""
+    base = {"duration": 3.0}
+    simple = simulate(load_scenario("example2-smooth", overrides=base))
+    full = simulate(load_scenario("example2-smooth", overrides={**base, "control.law": "full"}))
+    assert full.status == simple.status == "completed"
+    diff = np.abs(full.positions[-1] - simple.positions[-1]).max()
+    assert 1e-6 < diff < 0.05
