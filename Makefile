@@ -12,7 +12,7 @@ $(BIN)/python:
 	$(BIN)/python -m pip install -q --upgrade pip
 
 $(STAMP): pyproject.toml | $(BIN)/python
-	$(BIN)/pip install -q -e .
+	$(BIN)/pip install -q -e '.[sweep,animate]'
 	touch $@
 
 $(TSTAMP): pyproject.toml | $(BIN)/python
@@ -25,6 +25,7 @@ run: $(STAMP)
 test: $(TSTAMP)
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/mypy
+	command -v chromium >/dev/null || { [ "$$(id -u)" = 0 ] && apt-get update -qq && apt-get install -y -qq chromium >/dev/null; } || true
 	$(BIN)/python -m pytest -q -x --durations=15
 
 lint: $(TSTAMP)

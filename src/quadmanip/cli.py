@@ -48,7 +48,12 @@ def _load(args: argparse.Namespace) -> Any:
     overrides = _parse_overrides(getattr(args, "set", None) or [])
     if getattr(args, "duration", None) is not None:
         overrides["duration"] = args.duration
-    return load_scenario(args.scenario, overrides=overrides or None, strict=args.strict)
+    if getattr(args, "log_every", None) is not None:
+        overrides["output.sample_dt"] = args.log_every
+    return load_scenario(
+        args.scenario, overrides=overrides or None, strict=args.strict,
+        agents=getattr(args, "agents", None),
+    )
 
 
 def _progress_bar(total: float, enabled: bool) -> tuple[Any, Any]:
@@ -75,6 +80,24 @@ def _raise_interrupt(signum: int, frame: Any) -> None:
     raise KeyboardInterrupt
 
 
+class _DeferSignals:
+    """Hold SIGINT and SIGTERM while the results are written; note that one came."""
+
+    def __enter__(self) -> _DeferSignals:
+        self.received: int | None = None
+        self._previous = {
+            sig: signal.signal(sig, self._note) for sig in (signal.SIGINT, signal.SIGTERM)
+        }
+        return self
+
+    def _note(self, signum: int, frame: Any) -> None:
+        self.received = signum
+
+    def __exit__(self, *exc: Any) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from quadmanip.io.results import check_out_dir, write_run
     from quadmanip.sim import simulate
@@ -84,14 +107,28 @@ def cmd_run(args: argparse.Namespace) -> int:
     check_out_dir(out, overwrite=args.overwrite)
     bar, update = _progress_bar(scenario.duration, not args.quiet)
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)
+    from quadmanip.io.stream import stream_for
+
+    sink = stream_for(scenario, out)  # output.stream: samples go to the file as they come
     try:
-        result = simulate(scenario, progress=update)
+        result = simulate(scenario, progress=update, sink=sink)
     finally:
         signal.signal(signal.SIGTERM, previous)
         bar.close()
-    files = write_run(
-        result, out, overwrite=True, figures=scenario.output.figures and not args.no_figures
-    )
+    with _DeferSignals() as deferred:  # a second Ctrl-C must not cut the writing short
+        files = write_run(
+            result, out, overwrite=True, figures=scenario.output.figures and not args.no_figures
+        )
+    if deferred.received is not None and result.status != "interrupted":
+        print("quadmanip: interrupted while writing; the results are complete", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    if result.status == "error":
+        message = result.events[-1].message if result.events else "the run failed"
+        print(f"quadmanip: error: {message}; wrote what it had to {out}/", file=sys.stderr)
+    if args.animate:
+        from quadmanip.analysis.animation import animate_run
+
+        animate_run(out, args.animate, progress=not args.quiet)
     summary = json.loads(files["summary"].read_text())
     keys = [
         "status",
@@ -154,6 +191,8 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument(
             "--strict", action="store_true", help="treat physically impossible parameters as errors"
         )
+        p.add_argument("--agents", type=int, metavar="N",
+                       help="team size of a generated scenario (swarm)")
 
     run = sub.add_parser("run", help="simulate a scenario and write its results")
     scenario_args(run)
@@ -162,6 +201,10 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--duration", type=float, help="override the scenario's duration (s)")
     run.add_argument("--no-figures", action="store_true", help="skip figures/")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.add_argument("--log-every", type=float, metavar="DT",
+                     help="log one sample every DT seconds (output.sample_dt)")
+    run.add_argument("--animate", choices=["mp4", "gif", "html"], metavar="FORMAT",
+                     help="also write OUT/animation.FORMAT (mp4, gif or html)")
     run.set_defaults(func=cmd_run)
 
     lst = sub.add_parser("scenarios", help="list the built-in scenarios")
@@ -171,6 +214,10 @@ def build_parser() -> argparse.ArgumentParser:
     scenario_args(chk)
     chk.set_defaults(func=cmd_check)
 
+    from quadmanip.sweep.commands import add_sweep_commands
+    add_sweep_commands(sub)
+    from quadmanip.analysis.commands import add_animate_command
+    add_animate_command(sub)
     return parser
 
 

@@ -20,11 +20,20 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
+from quadmanip.analysis.geometry import (
+    ROTOR_RADIUS_FRACTION,
+    has_component,
+    nice_bounds,
+    robot_for_scenario,
+    rotor_rings,
+    scenario_get,
+    skeleton,
+)
+
 DPI = 110
 MAX_LEGEND_AGENTS = 12
 MAX_LEGEND_PAIRS = 10
 MAX_THRUST_PANELS = 16
-ROTOR_RADIUS_FRACTION = 0.3  # rotor circle radius as a fraction of the arm length
 
 FIGURE_NAMES = (
     "fig04_trajectory.png",
@@ -42,18 +51,11 @@ __all__ = ["DPI", "FIGURE_NAMES", "paper_figures", "robot_for", "snapshot_3d"]
 
 
 # ----------------------------------------------------------------- helpers
-def _scenario_get(scenario: Any, *keys: str, default: Any = None) -> Any:
-    """scenario.robot.component and the like, for a Scenario, a dict or None."""
-    value = scenario
-    for key in keys:
-        if value is None:
-            return default
-        value = value.get(key) if isinstance(value, dict) else getattr(value, key, None)
-    return default if value is None else value
+_scenario_get = scenario_get  # the shared helpers live in quadmanip.analysis.geometry
 
 
 def _has_component(result: Any) -> bool:
-    return bool(_scenario_get(result.scenario, "robot", "component", default=False))
+    return has_component(result.scenario)
 
 
 def _colors(n: int) -> list[Any]:
@@ -220,34 +222,7 @@ def _fig_thrusts(result: Any, path: Path, title: str) -> Path:
 # ----------------------------------------------------------------- 3-D snapshots
 def robot_for(result: Any) -> Any:
     """The :class:`AerialManipulator` that a run's scenario names (default: the paper's)."""
-    import warnings
-
-    from quadmanip.errors import PhysicalConsistencyWarning
-    from quadmanip.model import presets
-    from quadmanip.model.robot import AerialManipulator
-
-    component = _has_component(result)
-    preset = _scenario_get(result.scenario, "robot", "preset", default="paper")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", PhysicalConsistencyWarning)
-        if preset == "physical":
-            return AerialManipulator.physical(component=component)
-        if preset == "three-joint":
-            return AerialManipulator(presets.three_joint_spec(component=component))
-        return AerialManipulator.paper(component=component)
-
-
-def _plate_half_diagonal(body: Any) -> float:
-    """Half the diagonal of a thin square plate whose normal is its frame's x axis.
-
-    Its moment about the normal is m a²/6, so the side is a = √(6 I_xx / m) and the half
-    diagonal a/√2 (0.5 m for the paper's plate of side 1/√2).
-    """
-    try:
-        side = math.sqrt(6.0 * float(body.inertia[0][0]) / float(body.mass))
-    except (AttributeError, TypeError, ValueError, ZeroDivisionError):
-        return 0.5
-    return side / math.sqrt(2.0) if side > 0 else 0.5
+    return robot_for_scenario(result.scenario)
 
 
 def snapshot_3d(result: Any, k: int, path: Path, title: str, robot: Any = None) -> Path:
@@ -257,63 +232,35 @@ def snapshot_3d(result: Any, k: int, path: Path, title: str, robot: Any = None) 
     robot = robot if robot is not None else robot_for(result)
     q = np.asarray(result.q[k], dtype=float)
     n = q.shape[0]
-    poses = robot.body_poses(q)
-    spec = robot.spec
-    d = float(spec.quadrotor.arm_length)
-    link_names = robot.body_names[1 : 1 + robot.n_joints]
+    sk = skeleton(robot, q)  # shared with the animations (quadmanip.analysis.geometry)
+    d = float(robot.spec.quadrotor.arm_length)
+    rings = rotor_rings(sk, ROTOR_RADIUS_FRACTION * d, m=23)
     colors = _colors(n)
     fig = _new_figure(7.5, 6.5)
     ax = fig.add_subplot(projection="3d")
-    pts: list[np.ndarray] = []
-    circle = np.linspace(0.0, 2.0 * math.pi, 24)
-    rotor_r = ROTOR_RADIUS_FRACTION * d
-    half_diag = _plate_half_diagonal(spec.component) if spec.component is not None else 0.0
+    pts = [sk.rotors.reshape(-1, 3), rings.reshape(-1, 3), sk.links.reshape(-1, 3)]
     for i in range(n):
         col = colors[i]
-        quad = poses["quadrotor"]
-        c, rot = quad["origin"][i], quad["rotation"][i]
-        ex, ey = rot[:, 0], rot[:, 1]
-        for axis in (ex, ey):
-            seg = np.stack([c - d * axis, c + d * axis])
-            ax.plot(*seg.T, color="k", lw=2.0)
-        for centre in (c + d * ex, c + d * ey, c - d * ex, c - d * ey):
-            ring = centre + rotor_r * (np.cos(circle)[:, None] * ex + np.sin(circle)[:, None] * ey)
+        for a, b in ((0, 2), (1, 3)):  # the '+' frame: rotor 1 to 3 and 2 to 4
+            ax.plot(*np.stack([sk.rotors[i, a], sk.rotors[i, b]]).T, color="k", lw=2.0)
+        for ring in rings[i]:
             ax.plot(*ring.T, color=col, lw=1.0)
-            pts.append(ring)
-        ax.scatter(*c, color=col, s=18, label=f"agent {i + 1}")
-        # Links: each from its origin to the next one's, the last along its frame's -z.
-        for j, name in enumerate(link_names):
-            start = poses[name]["origin"][i]
-            if j + 1 < len(link_names):
-                end = poses[link_names[j + 1]]["origin"][i]
-            else:
-                length = float(spec.links[j].length)
-                end = start + poses[name]["rotation"][i] @ np.array([0.0, 0.0, -length])
-            seg = np.stack([start, end])
-            ax.plot(*seg.T, color=col, lw=4.0, solid_capstyle="round")
-            pts.append(seg)
-        if "component" in poses and spec.component is not None:
-            comp = poses["component"]
-            centre, rc = comp["com"][i], comp["rotation"][i]
-            u, w = -rc[:, 2], rc[:, 1]  # diagonals: along link 2 and across it
-            corners = np.stack([
-                centre + half_diag * u, centre + half_diag * w,
-                centre - half_diag * u, centre - half_diag * w,
-            ])
-            poly = Poly3DCollection([corners], facecolor=col, edgecolor="k", alpha=0.45)
+        ax.scatter(*sk.centre[i], color=col, s=18, label=f"agent {i + 1}")
+        for j in range(sk.links.shape[1] - 1):
+            ax.plot(*sk.links[i, j : j + 2].T, color=col, lw=4.0, solid_capstyle="round")
+        if sk.plate is not None:
+            poly = Poly3DCollection([sk.plate[i]], facecolor=col, edgecolor="k", alpha=0.45)
             ax.add_collection3d(poly)
-            pts.append(corners)
-        pts.append(np.stack([c - d * ex, c + d * ex, c - d * ey, c + d * ey]))
+    if sk.plate is not None:
+        pts.append(sk.plate.reshape(-1, 3))
     allpts = np.concatenate(pts)
-    allpts = allpts[np.all(np.isfinite(allpts), axis=1)]
-    if allpts.size:
-        lo, hi = allpts.min(axis=0), allpts.max(axis=0)
+    if np.isfinite(allpts).all(axis=1).any():
         # The same metre on every axis, each axis spanning only what it needs.
-        mid = (lo + hi) / 2.0
-        half = np.maximum((hi - lo) / 2.0 * 1.08, 0.15 * float((hi - lo).max()) + 0.1)
-        ax.set_xlim(mid[0] - half[0], mid[0] + half[0])
-        ax.set_ylim(mid[1] - half[1], mid[1] + half[1])
-        ax.set_zlim(mid[2] - half[2], mid[2] + half[2])
+        lo, hi = nice_bounds(allpts)
+        half = (hi - lo) / 2.0
+        ax.set_xlim(lo[0], hi[0])
+        ax.set_ylim(lo[1], hi[1])
+        ax.set_zlim(lo[2], hi[2])
         ax.set_box_aspect(tuple(float(h) for h in half), zoom=0.88)
     for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
         axis.set_major_locator(MaxNLocator(5))

@@ -27,16 +27,21 @@ from typing import Any
 import numpy as np
 
 FORMATION_TOLERANCE = 0.05  # m
+#: Up to this many agents pair quantities use the (T, n, n) distance array; above, per-sample
+#: minima and a sparse list of pairs within r (k-d tree), the same numbers in O(T n log n).
+DENSE_PAIRS_MAX = 64
 JOINT_TOLERANCE = 0.01  # rad
 
 __all__ = [
     "FORMATION_TOLERANCE",
     "JOINT_TOLERANCE",
+    "close_pairs",
     "collision_episodes",
     "event_to_dict",
     "formation_edges",
     "formation_error",
     "joint_error",
+    "pair_minimum",
     "settling_time",
     "summarize",
     "tilt_deg",
@@ -91,13 +96,27 @@ def event_to_dict(event: Any) -> dict[str, Any]:
 
 # ----------------------------------------------------------------- time series
 def formation_edges(result: Any) -> list[tuple[int, int]]:
-    """Edges (i < j) of the position graph: a_ij > 0 or a_ji > 0."""
-    adj = np.asarray(result.position_adjacency, dtype=float)
+    """Edges (i < j) of the position graph: a_ij > 0 or a_ji > 0, in row-major order.
+
+    ``position_adjacency`` may be dense or ``scipy.sparse`` (large teams).
+    """
+    adj = result.position_adjacency
     n = result.n_agents
+    if hasattr(adj, "tocoo"):  # scipy.sparse
+        if adj.shape != (n, n):
+            return []
+        coo = adj.tocoo()
+        keep = coo.data > 0
+        i, j = coo.row[keep], coo.col[keep]
+        lo, hi = np.minimum(i, j), np.maximum(i, j)
+        code = np.unique(lo[lo != hi].astype(np.int64) * n + hi[lo != hi])
+        return [(int(c // n), int(c % n)) for c in code]
+    adj = np.asarray(adj, dtype=float)
     if adj.shape != (n, n):
         return []
     linked = (adj > 0) | (adj.T > 0)
-    return [(i, j) for i, j in combinations(range(n), 2) if linked[i, j]]
+    i, j = np.nonzero(np.triu(linked, k=1))
+    return [(int(a), int(b)) for a, b in zip(i, j, strict=True)]
 
 
 def formation_error(result: Any) -> np.ndarray:
@@ -162,6 +181,66 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return [(int(s), int(e)) for s, e in zip(starts, ends, strict=True)]
 
 
+def _pair_stats(result: Any) -> Any:
+    """The run's own per-sample pair record (fast path), if it kept one for these samples."""
+    extra = getattr(result, "extra", None)
+    stats = extra.get("pair_stats") if isinstance(extra, dict) else None
+    if stats is None or len(stats.min_distance) != len(np.asarray(result.time)):
+        return None
+    return stats
+
+
+def pair_minimum(result: Any) -> tuple[np.ndarray, np.ndarray]:
+    """(T,) the smallest distance between two quadrotor centres at each sample, (T, 2) that
+    pair (i < j); NaN and −1 where fewer than two agents have finite positions.
+
+    Needs no (T, n, n) array: the run's own pair record (fast path) or one k-d tree per
+    sample, O(T n log n).
+    """
+    stats = _pair_stats(result)
+    if stats is not None:
+        return np.asarray(stats.min_distance, dtype=float), np.asarray(stats.min_pair)
+    from scipy.spatial import cKDTree
+
+    p = np.asarray(result.positions, dtype=float)
+    dmin = np.full(p.shape[0], np.nan)
+    pair = np.full((p.shape[0], 2), -1, dtype=np.int64)
+    for k in range(p.shape[0]):
+        ok = np.flatnonzero(np.all(np.isfinite(p[k]), axis=1))
+        if ok.size < 2:
+            continue
+        d, idx = cKDTree(p[k, ok]).query(p[k, ok], k=2)
+        a = int(np.argmin(d[:, 1]))
+        i, j = int(ok[a]), int(ok[idx[a, 1]])
+        dmin[k], pair[k] = d[a, 1], (min(i, j), max(i, j))
+    return dmin, pair
+
+
+def close_pairs(result: Any, radius: float) -> np.ndarray:
+    """(K, 3) int rows (sample, i, j), i < j, of every pair within ``radius`` at a sample,
+    sorted by (i, j, sample): from the run's pair record when ``radius`` is the safe
+    distance it recorded, else by a k-d tree per sample."""
+    stats = _pair_stats(result)
+    if stats is not None and radius == float(result.safe_distance):
+        rows = np.array([(k, i, j) for k, i, j, _ in stats.close], dtype=np.int64)
+    else:
+        from scipy.spatial import cKDTree
+
+        p = np.asarray(result.positions, dtype=float)
+        found = []
+        for k in range(p.shape[0]):
+            ok = np.flatnonzero(np.all(np.isfinite(p[k]), axis=1))
+            if ok.size < 2:
+                continue
+            hit = cKDTree(p[k, ok]).query_pairs(radius, output_type="ndarray")
+            if hit.size:
+                ij = np.sort(ok[hit], axis=1)
+                found.append(np.column_stack([np.full(len(ij), k), ij]))
+        rows = np.concatenate(found) if found else np.zeros((0, 3), dtype=np.int64)
+    rows = rows.reshape(-1, 3)
+    return rows[np.lexsort((rows[:, 0], rows[:, 2], rows[:, 1]))] if rows.size else rows
+
+
 def collision_episodes(result: Any) -> list[dict[str, Any]]:
     """Distinct pair-collision episodes (distance ≤ r), from samples and events.
 
@@ -173,7 +252,9 @@ def collision_episodes(result: Any) -> list[dict[str, Any]]:
     n = result.n_agents
     r = float(result.safe_distance)
     episodes: list[dict[str, Any]] = []
-    dist = result.pair_distances() if time.size and n >= 2 else None
+    large = n > DENSE_PAIRS_MAX
+    dist = result.pair_distances() if time.size and n >= 2 and not large else None
+    close = close_pairs(result, r) if time.size and n >= 2 and large else None
     if dist is not None:
         for i, j in combinations(range(n), 2):
             d = dist[:, i, j]
@@ -182,6 +263,19 @@ def collision_episodes(result: Any) -> list[dict[str, Any]]:
                     {"agents": [i, j], "start": float(time[s]), "end": float(time[e]),
                      "source": "samples", "_idx": (s, e)}
                 )
+    if close is not None and close.size:
+        # the same runs per pair, from the sparse list of pairs within r
+        keys = close[:, 1] * n + close[:, 2]
+        for key in np.unique(keys):
+            mask = np.zeros(time.size, dtype=bool)
+            mask[close[keys == key, 0]] = True
+            i, j = int(key // n), int(key % n)
+            for s, e in _runs(mask):
+                episodes.append(
+                    {"agents": [i, j], "start": float(time[s]), "end": float(time[e]),
+                     "source": "samples", "_idx": (s, e)}
+                )
+    positions = np.asarray(result.positions) if close is not None else None
 
     def window(idx: tuple[int, int]) -> tuple[float, float]:
         s, e = idx
@@ -191,9 +285,18 @@ def collision_episodes(result: Any) -> list[dict[str, Any]]:
 
     def separated(pair: list[int] | None, t0: float, t1: float) -> bool:
         """Whether a logged sample strictly between t0 and t1 has the pair apart (> r)."""
+        between = (time > t0) & (time < t1)
+        if close is not None and positions is not None and between.any():
+            if pair is None:
+                dmin, _ = pair_minimum(result)
+                return bool(np.any(np.isfinite(dmin[between]) & (dmin[between] > r)))
+            i, j = pair
+            apart = between & np.all(np.isfinite(positions[:, [i, j]]), axis=(1, 2))
+            near = close[(close[:, 1] == min(i, j)) & (close[:, 2] == max(i, j)), 0]
+            apart[near] = False
+            return bool(apart.any())
         if dist is None:
             return False
-        between = (time > t0) & (time < t1)
         if not between.any():
             return False
         if pair is None:
@@ -253,9 +356,15 @@ def summarize(result: Any) -> dict[str, Any]:
     logged = time.size > 0
     r = _float(result.safe_distance)
 
-    # Pair distances.
+    # Pair distances (large teams: per-sample minima, no (T, n, n) array).
     min_d = min_d_time = None
-    if logged and n >= 2:
+    if logged and n > DENSE_PAIRS_MAX:
+        dmin, _ = pair_minimum(result)
+        finite_min = np.where(np.isfinite(dmin), dmin, np.inf)
+        k = int(np.argmin(finite_min))
+        if math.isfinite(finite_min[k]):
+            min_d, min_d_time = float(finite_min[k]), float(time[k])
+    elif logged and n >= 2:
         dist = result.pair_distances()
         iu, ju = np.triu_indices(n, k=1)
         pairs = dist[:, iu, ju]
@@ -280,6 +389,9 @@ def summarize(result: Any) -> dict[str, Any]:
     thrusts = np.asarray(result.rotor_thrusts, dtype=float)
     saturated = np.asarray(result.saturated, dtype=bool)
     sat_fraction = float(saturated.mean()) if saturated.size else None
+    joint_sat = getattr(result, "joint_saturated", None)
+    joint_sat = np.asarray(joint_sat, dtype=bool) if joint_sat is not None else np.zeros(0)
+    joint_sat_fraction = float(joint_sat.mean()) if joint_sat.size else None
 
     # Joints.
     alpha = np.asarray(result.joints, dtype=float)
@@ -291,7 +403,7 @@ def summarize(result: Any) -> dict[str, Any]:
             joint_final = None
     joint_time = settling_time(time, joint_error(result), JOINT_TOLERANCE)
 
-    return {
+    summary = {
         "status": str(result.status),
         "sim_time": _float(time[-1]) if logged else None,
         "wall_time": _float(result.wall_time),
@@ -311,8 +423,13 @@ def summarize(result: Any) -> dict[str, Any]:
         "rotor_thrust_min": _finite_min(thrusts) if thrusts.size else None,
         "rotor_thrust_max": _finite_max(thrusts) if thrusts.size else None,
         "saturated_fraction": sat_fraction,
+        "joint_saturated_fraction": joint_sat_fraction,
         "joint_error_final": joint_final,
         "joint_time": joint_time,
         "joint_tolerance": JOINT_TOLERANCE,
         "events": [event_to_dict(e) for e in result.events],
     }
+    from quadmanip.sim.faults import fault_summary  # every active fault and what it did
+
+    summary["faults"] = _plain(fault_summary(result, summary))
+    return summary

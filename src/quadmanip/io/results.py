@@ -28,6 +28,8 @@ from quadmanip.errors import QuadmanipInputError
 SUMMARY_NAME = "summary.json"
 TRAJECTORIES_NAME = "trajectories.nc"
 FIGURES_DIR = "figures"
+#: Teams larger than this get no figures (they plot every agent and every pair).
+FIGURES_MAX_AGENTS = 200
 NETCDF_ENGINE = "h5netcdf"  # preferred; needs h5py (h5netcdf >= 1.8 no longer pulls it in)
 
 __all__ = [
@@ -124,11 +126,13 @@ def to_dataset(result: Any) -> Any:
     ``q`` and ``qd`` run over ``dof`` = x, y, z, phi, theta, psi, alpha1 … (xarray cannot
     name a dimension coordinate like the data variable ``q``); ``rotor`` is 1..4,
     ``joint`` alpha1 …, ``euler`` phi, theta, psi, and ``pair_distance`` is
-    time × agent × agent2.
+    time × agent × agent2. Above ``metrics.DENSE_PAIRS_MAX`` agents ``pair_distance`` is
+    replaced by ``min_pair_distance`` (time) and ``min_pair`` (time × pair), and the
+    adjacency attribute by an edge list (``position_edges_json``).
     """
     import xarray as xr
 
-    from quadmanip.analysis.metrics import _plain, event_to_dict
+    from quadmanip.analysis.metrics import DENSE_PAIRS_MAX, _plain, event_to_dict, pair_minimum
 
     time = np.asarray(result.time, dtype=float)
     q = np.asarray(result.q, dtype=float)
@@ -145,7 +149,7 @@ def to_dataset(result: Any) -> Any:
         "rotor": ("rotor", np.arange(1, 5, dtype=np.int64)),
         "joint": ("joint", np.array(joints, dtype=object)),
     }
-    data = {
+    data: dict[str, Any] = {
         "q": (("time", "agent", "dof"), q,
               {"long_name": "generalised coordinates", "units": "m (x,y,z), rad"}),
         "qd": (("time", "agent", "dof"), np.asarray(result.qd, dtype=float),
@@ -165,19 +169,37 @@ def to_dataset(result: Any) -> Any:
         "saturated": (("time", "agent", "rotor"),
                       np.asarray(result.saturated, dtype=bool).astype(np.int8),
                       {"long_name": "rotor at a thrust limit (1) or not (0)"}),
-        "pair_distance": (("time", "agent", "agent2"),
-                          np.asarray(result.pair_distances(), dtype=float),
-                          {"long_name": "distance between quadrotor centres", "units": "m"}),
     }
+    joint_saturated = getattr(result, "joint_saturated", None)
+    if joint_saturated is not None:
+        data["joint_saturated"] = (
+            ("time", "agent", "joint"),
+            np.asarray(joint_saturated, dtype=bool).reshape(len(time), n, p).astype(np.int8),
+            {"long_name": "joint torque at its limit (1) or not (0)"},
+        )
+    large = n > DENSE_PAIRS_MAX
+    if large:  # (T, n, n) would be 8 GB at n = 1000, T = 1000: the closest pair instead
+        dmin, pair = pair_minimum(result)
+        data["min_pair_distance"] = (
+            ("time",), dmin,
+            {"long_name": "smallest distance between two quadrotor centres", "units": "m"},
+        )
+        data["min_pair"] = (
+            ("time", "pair"), pair.astype(np.int64),
+            {"long_name": "agents (i < j) of the closest pair, -1 if none"},
+        )
+    else:
+        data["pair_distance"] = (
+            ("time", "agent", "agent2"), np.asarray(result.pair_distances(), dtype=float),
+            {"long_name": "distance between quadrotor centres", "units": "m"},
+        )
     attrs = {
         "title": "quadmanip closed-loop run",
         "quadmanip_version": _version(),
         "status": str(result.status),
         "scenario_json": json.dumps(_scenario_dict(result.scenario)),
         "offsets_json": json.dumps(_plain(np.asarray(result.offsets, dtype=float))),
-        "position_adjacency_json": json.dumps(
-            _plain(np.asarray(result.position_adjacency, dtype=float))
-        ),
+        **_adjacency_attr(result.position_adjacency, n),
         "events_json": json.dumps([event_to_dict(e) for e in result.events]),
         "detection_radius": float(result.detection_radius),
         "safe_distance": float(result.safe_distance),
@@ -188,7 +210,30 @@ def to_dataset(result: Any) -> Any:
     name = getattr(result.scenario, "name", None)
     if name is not None:
         attrs["scenario_name"] = str(name)
+    if large:
+        del coords["agent2"]
     return xr.Dataset(data_vars=data, coords=coords, attrs=attrs)
+
+
+def _adjacency_attr(adjacency: Any, n: int) -> dict[str, str]:
+    """``position_adjacency_json`` (n x n) for small teams; ``position_edges_json``, the
+    list of [i, j, a_ij] with i < j and a_ij > 0, above DENSE_PAIRS_MAX agents."""
+    from quadmanip.analysis.metrics import DENSE_PAIRS_MAX, _plain
+
+    if n <= DENSE_PAIRS_MAX and not hasattr(adjacency, "tocoo"):
+        return {"position_adjacency_json": json.dumps(_plain(np.asarray(adjacency, dtype=float)))}
+    if hasattr(adjacency, "tocoo"):
+        coo = adjacency.tocoo()
+        rows, cols, vals = coo.row, coo.col, coo.data
+    else:
+        dense = np.asarray(adjacency, dtype=float)
+        rows, cols = np.nonzero(dense)
+        vals = dense[rows, cols]
+    keep = (rows < cols) & (vals > 0)
+    order = np.lexsort((cols[keep], rows[keep]))
+    edges = [[int(i), int(j), float(w)] for i, j, w in
+             zip(rows[keep][order], cols[keep][order], vals[keep][order], strict=True)]
+    return {"position_edges_json": json.dumps(edges)}
 
 
 # ----------------------------------------------------------------- run folders
@@ -219,15 +264,30 @@ def write_run(
 
     out = check_out_dir(out_dir, overwrite)
     summary = summarize(result)  # before anything is written: a bad result writes nothing
-    dataset = to_dataset(result)
+    extra = getattr(result, "extra", None)
+    stream = extra.get("stream") if isinstance(extra, dict) else None
+    dataset = None if stream is not None else to_dataset(result)
     out.mkdir(parents=True, exist_ok=True)
     written: dict[str, Path] = {}
 
     trajectories = out / TRAJECTORIES_NAME
-    with atomic_output(trajectories) as tmp:
-        dataset.to_netcdf(tmp, engine=netcdf_engine())
+    if stream is not None:  # streamed during the run (quadmanip.io.stream): finish that file
+        stream.finalize(result, trajectories)
+    else:
+        assert dataset is not None
+        with atomic_output(trajectories) as tmp:
+            dataset.to_netcdf(tmp, engine=netcdf_engine())
     written["trajectories"] = trajectories
 
+    if figures and result.n_agents > FIGURES_MAX_AGENTS:
+        import warnings
+
+        warnings.warn(
+            f"figures: skipped for {result.n_agents} agents (more than {FIGURES_MAX_AGENTS}: "
+            "the paper's figures plot every agent and every pair); the data is in "
+            f"{TRAJECTORIES_NAME}", stacklevel=2,
+        )
+        figures = False
     if figures:
         from quadmanip.analysis.figures import FIGURE_NAMES, paper_figures
 

@@ -43,6 +43,8 @@ __all__ = [
 
 _BUILTIN_PACKAGE = "quadmanip.scenario"
 _BUILTIN_DIR = "builtin"
+#: From this many agents the start and graph checks use a k-d tree and sparse graphs.
+_SPARSE_CHECK_MIN = 256
 _DEFAULT_JOINT_GAINS = {"k_alpha1": 5.0, "k_alpha2": 2.0, "lambda_alpha": 10.0}
 
 Loc = tuple[str | int, ...]
@@ -657,7 +659,10 @@ def list_builtin() -> list[tuple[str, str]]:
         except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError):  # pragma: no cover
             description = []
         out.append((name, description[0] if description else ""))
-    return out
+    from quadmanip.scenario.generated import GENERATED
+
+    out += [(name, description) for name, (_, description) in GENERATED.items()]
+    return sorted(out)
 
 
 def _read_source(name_or_path: str | Path) -> tuple[str, str]:
@@ -744,16 +749,33 @@ def load_scenario(
     name_or_path: str | Path,
     overrides: Mapping[str, Any] | None = None,
     strict: bool = False,
+    agents: int | None = None,
 ) -> Scenario:
     """Load a built-in scenario by name, or a TOML file, and validate it completely.
 
     ``overrides`` maps dotted paths to values (``{"graph.weight": 1.0,
     "agents.0.position": [0, 0, 5]}``), applied before validation. ``strict=True`` (or
     ``robot.strict = true``) makes the paper preset's impossible inertia an error.
+    ``agents`` sizes a generated built-in (``swarm``, see
+    :mod:`quadmanip.scenario.generated`); other scenarios list their agents themselves.
     Raises :class:`~quadmanip.errors.QuadmanipInputError` with a one-line message.
     """
-    label, text = _read_source(name_or_path)
-    raw = _parse(label, text)
+    from quadmanip.scenario.generated import GENERATED
+
+    text: str | None
+    if isinstance(name_or_path, str) and name_or_path in GENERATED:
+        generate = GENERATED[name_or_path][0]
+        raw = generate(agents) if agents is not None else generate()
+        label = f"builtin/{name_or_path} (generated, {len(raw['agents'])} agents)"
+        text = None
+    else:
+        if agents is not None:
+            raise QuadmanipInputError(
+                f"--agents: only generated scenarios ({', '.join(GENERATED)}) take a size; "
+                f"{name_or_path} lists its agents itself"
+            )
+        label, text = _read_source(name_or_path)
+        raw = _parse(label, text)
     try:
         raw = apply_overrides(raw, overrides)
     except ScenarioError as exc:
@@ -921,6 +943,22 @@ def _check_agents(scn: Scenario, n_joints: int, robot_name: str) -> None:
         return
     r = scn.avoidance.safe_distance
     pos = np.array([a.position for a in scn.agents], dtype=float)
+    if scn.n_agents > _SPARSE_CHECK_MIN:
+        # Large teams: only pairs within r matter; a k-d tree finds them in O(n log n).
+        from scipy.spatial import cKDTree
+
+        close = cKDTree(pos).query_pairs(r, output_type="ndarray")
+        if close.size:
+            close = np.sort(close, axis=1)
+            i, j = (int(v) for v in close[np.lexsort((close[:, 1], close[:, 0]))[0]])
+            d = float(np.linalg.norm(pos[i] - pos[j]))
+            raise ScenarioError(
+                f"agents.{j}.position",
+                f"agents {i} and {j} start {d:.4g} m apart, within the safe "
+                f"distance r = {r:g} m (avoidance.safe_distance); place every pair of "
+                "agents more than r apart",
+            )
+        return
     with np.errstate(over="ignore", invalid="ignore"):
         dist = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=-1)
     for i in range(scn.n_agents):
@@ -987,20 +1025,35 @@ def _check_graph(scn: Scenario, field: str, cfg: GraphConfig) -> None:
     from quadmanip.control.graph import make_graph
 
     positions = [a.position for a in scn.agents]
-    try:
-        graph = make_graph(
-            cfg.topology, n, cfg.weight if cfg.weight > 0 else 1.0, adjacency=cfg.adjacency,
-            positions=positions, k=cfg.k,
-        )
-    except QuadmanipInputError as exc:
-        head, sep, detail = str(exc).partition(": ")
-        sub = head.split("/")[-1].partition(".")[2] if sep else ""
-        path = f"{field}.{sub}" if sub else field
-        raise ScenarioError(path, detail if sep else str(exc)) from None
-    if not graph.is_connected():
+    if n > _SPARSE_CHECK_MIN and cfg.topology in ("ring", "path", "star", "k_nearest") and (
+        cfg.topology != "k_nearest" or (cfg.k is not None and 1 <= cfg.k <= n - 1)
+    ):
+        # Large teams: the same graph, sparse (a dense n x n adjacency is 800 MB at 10^4).
         from scipy.sparse.csgraph import connected_components
 
-        _, labels = connected_components(graph.adjacency > 0.0, directed=False)
+        from quadmanip.sim.fast.graphs import sparse_adjacency
+
+        adjacency = sparse_adjacency(cfg, np.asarray(positions, dtype=float))
+        count, labels = connected_components(adjacency, directed=False)
+        connected = count == 1
+    else:
+        try:
+            graph = make_graph(
+                cfg.topology, n, cfg.weight if cfg.weight > 0 else 1.0, adjacency=cfg.adjacency,
+                positions=positions, k=cfg.k,
+            )
+        except QuadmanipInputError as exc:
+            head, sep, detail = str(exc).partition(": ")
+            sub = head.split("/")[-1].partition(".")[2] if sep else ""
+            path = f"{field}.{sub}" if sub else field
+            raise ScenarioError(path, detail if sep else str(exc)) from None
+        connected = graph.is_connected()
+        labels = None
+    if not connected:
+        from scipy.sparse.csgraph import connected_components
+
+        if labels is None:
+            _, labels = connected_components(graph.adjacency > 0.0, directed=False)
         groups = [sorted(np.flatnonzero(labels == c).tolist()) for c in np.unique(labels)]
         shown = " | ".join("{" + ", ".join(map(str, g)) + "}" for g in groups)
         where = {"custom": "adjacency", "k_nearest": "k"}.get(cfg.topology, "topology")

@@ -143,6 +143,10 @@ def build_team(scenario: Scenario) -> tuple[Team, np.ndarray, np.ndarray, Graph]
         tau=ctl.filter_time_constant,
     )
     x0 = team.initial_state(q0, qd0)
+    if scenario.faults.any_active:  # faults in flight (issue 6); none: the nominal loop
+        from quadmanip.sim.faults import attach_faults
+
+        attach_faults(team, scenario, graph_a, graph_b)
     return team, x0, offsets, graph_a
 
 

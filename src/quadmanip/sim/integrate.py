@@ -45,6 +45,7 @@ class Log:
     joint_torques: list[np.ndarray] = field(default_factory=list)
     joint_targets: list[np.ndarray] = field(default_factory=list)
     saturated: list[np.ndarray] = field(default_factory=list)
+    joint_saturated: list[np.ndarray] = field(default_factory=list)
     events: list[Event] = field(default_factory=list)
     steps: int = 0
     rhs_evaluations: int = 0
@@ -59,6 +60,15 @@ class Log:
         self.joint_torques.append(sig.actuation.joint_torques.copy())
         self.joint_targets.append(sig.control.joint_targets.copy())
         self.saturated.append(sig.actuation.saturated.copy())
+        self.joint_saturated.append(sig.actuation.joint_saturated.copy())
+
+    def trim(self) -> None:
+        """Cut every series to the shortest (a signal may land between two appends)."""
+        series = [self.time, self.state, self.euler_desired, self.rotor_thrusts,
+                  self.joint_torques, self.joint_targets, self.saturated, self.joint_saturated]
+        n = min(len(v) for v in series)
+        for v in series:
+            del v[n:]
 
 
 Progress = Callable[[float], None]
@@ -75,6 +85,13 @@ def _sample_times(t_end: float, dt: float) -> np.ndarray:
 def _stop(log: Log, event: Event) -> None:
     log.events.append(event)
     log.status = event.kind
+
+
+def _failed(log: Log, t: float, exc: BaseException) -> None:
+    """A run that fails mid-way keeps what it logged, with status "error" and a message."""
+    log.trim()
+    message = " ".join(f"{type(exc).__name__}: {exc}".split())
+    _stop(log, Event("error", float(t), (), f"the run failed at t = {float(t):.6g} s: {message}"))
 
 
 def _first_bad_time(
@@ -115,6 +132,12 @@ def run_continuous(
         dx, _ = team.derivative(t, y.reshape(shape))
         return dx.ravel()
 
+    faults = team.faults  # quadmanip.sim.faults.FaultModel or None
+    ends = [t_end]  # the solver restarts where a fault changes the loop
+    if faults is not None:
+        faults.start(0.0, x0)
+        max_step = faults.max_step(max_step)
+        ends = [*faults.breakpoints(t_end), t_end]
     samples = _sample_times(t_end, sample_dt)
     log.record(0.0, x0, team.derivative(0.0, x0)[1])
     next_sample = 1
@@ -122,15 +145,21 @@ def run_continuous(
     if event is not None:
         _stop(log, event)
         return log
-    if method == "RK4":
-        stepper: _Stepper = _RK4(fun, x0.ravel(), t_end, fixed_dt)
-    else:
-        solver = SOLVERS[method](
-            fun, 0.0, x0.ravel(), t_end, rtol=rtol, atol=atol, max_step=max_step
-        )
-        stepper = _ScipyStepper(solver)
+
+    def make_stepper(t0: float, y0: np.ndarray, t1: float) -> _Stepper:
+        if method == "RK4":
+            return _RK4(fun, y0, t1, fixed_dt, t0)
+        solver = SOLVERS[method](fun, t0, y0, t1, rtol=rtol, atol=atol, max_step=max_step)
+        return _ScipyStepper(solver)
+
+    segment = 0
+    stepper = make_stepper(0.0, x0.ravel(), ends[0])
     try:
         while stepper.t < t_end:
+            if faults is not None and stepper.t >= ends[segment] - 1e-12 * max(1.0, t_end):
+                segment += 1
+                faults.advance(stepper.t, stepper.y.reshape(shape))
+                stepper = make_stepper(stepper.t, stepper.y.copy(), ends[segment])
             t_old = stepper.t
             message = stepper.step()
             if message is not None:
@@ -140,6 +169,8 @@ def run_continuous(
             t_new = stepper.t
             x_new = stepper.y.reshape(shape)
             interp = stepper.dense()
+            if faults is not None:
+                faults.observe(t_old, t_new, interp, x_new)
 
             def state_at(t: float, interp=interp) -> np.ndarray:
                 return np.asarray(interp(t)).reshape(shape)
@@ -168,7 +199,10 @@ def run_continuous(
             if progress is not None:
                 progress(t_new)
     except KeyboardInterrupt:
+        log.trim()
         _stop(log, Event("interrupted", stepper.t, (), "interrupted by the user"))
+    except Exception as exc:  # reported as the run's status, never lost
+        _failed(log, stepper.t, exc)
     return log
 
 
@@ -195,9 +229,15 @@ def run_sampled(
     blend = 1.0 - math.exp(-period / team.tau)
     prev_qd: np.ndarray | None = None
     n_dof = team.n_dof
+    faults = team.faults  # quadmanip.sim.faults.FaultModel or None
+    if faults is not None:
+        faults.start(0.0, x0)
+    k = 0
     try:
         for k in range(n_periods + 1):
             t = k * period
+            if faults is not None:
+                faults.advance(t, x)
             q, qd = x[:, :n_dof], x[:, n_dof : 2 * n_dof]
             terms = team.robot.dynamics_terms(q, qd)
             acc = None
@@ -222,11 +262,12 @@ def run_sampled(
             if k == n_periods:
                 break
             act = sig.actuation
-            for _ in range(sub):
-                k1 = team.plant_derivative(x, act)
-                k2 = team.plant_derivative(x + 0.5 * h * k1, act)
-                k3 = team.plant_derivative(x + 0.5 * h * k2, act)
-                k4 = team.plant_derivative(x + h * k3, act)
+            for m in range(sub):
+                ts = t + m * h
+                k1 = team.plant_derivative(x, act, ts)
+                k2 = team.plant_derivative(x + 0.5 * h * k1, act, ts + 0.5 * h)
+                k3 = team.plant_derivative(x + 0.5 * h * k2, act, ts + 0.5 * h)
+                k4 = team.plant_derivative(x + h * k3, act, ts + h)
                 x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
                 log.rhs_evaluations += 4
             log.steps += 1
@@ -235,7 +276,10 @@ def run_sampled(
             if progress is not None:
                 progress(t + period)
     except KeyboardInterrupt:
+        log.trim()
         _stop(log, Event("interrupted", k * period, (), "interrupted by the user"))
+    except Exception as exc:  # reported as the run's status, never lost
+        _failed(log, k * period, exc)
     return log
 
 
@@ -275,11 +319,13 @@ class _ScipyStepper(_Stepper):
 class _RK4(_Stepper):
     """Classical fixed-step RK4 with cubic Hermite dense output."""
 
-    def __init__(self, fun: Callable, y0: np.ndarray, t_end: float, dt: float) -> None:
+    def __init__(
+        self, fun: Callable, y0: np.ndarray, t_end: float, dt: float, t0: float = 0.0
+    ) -> None:
         self.fun, self.t_end, self.dt = fun, t_end, dt
-        self.t, self.y = 0.0, y0.copy()
-        self.f = fun(0.0, y0)
-        self._prev: tuple[float, np.ndarray, np.ndarray] = (0.0, y0, self.f)
+        self.t, self.y = t0, y0.copy()
+        self.f = fun(t0, y0)
+        self._prev: tuple[float, np.ndarray, np.ndarray] = (t0, y0, self.f)
 
     def step(self) -> str | None:
         h = min(self.dt, self.t_end - self.t)

@@ -48,6 +48,7 @@ class Result:
     detection_radius: float
     safe_distance: float
     extra: dict[str, Any] = field(default_factory=dict)
+    joint_saturated: np.ndarray | None = None  # (T, n, p) bool: joint at its torque limit
 
     @property
     def n_agents(self) -> int:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import numpy as np
 
@@ -13,14 +14,26 @@ from quadmanip.sim.monitor import Monitor
 from quadmanip.sim.result import Result
 
 
-def simulate(scenario: Scenario, progress: Progress | None = None) -> Result:
+def simulate(scenario: Scenario, progress: Progress | None = None, sink: Any = None) -> Result:
     """Run ``scenario`` in closed loop and return its log; events stop it cleanly.
 
     ``progress`` is called with the simulated time after each step (for a progress bar).
+    ``solver.backend`` picks the compiled fast path (:mod:`quadmanip.sim.fast`) or this
+    reference path; "auto" takes the fast one wherever it supports the scenario.
+    ``sink`` (a :class:`quadmanip.io.stream.TrajectoryStream`) receives the logged samples
+    chunk by chunk on the fast path, so a long run's memory stays bounded; the reference
+    path keeps its log in memory and leaves the sink unused.
     """
+    from quadmanip.sim.fast import try_simulate_fast
+
+    fast = try_simulate_fast(scenario, progress, sink=sink)
+    if fast is not None:
+        return fast
     start = time.perf_counter()
     team, x0, offsets, graph_a = build_team(scenario)
     monitor = Monitor(scenario.avoidance.safe_distance, team.n_dof)
+    if team.faults is not None:
+        monitor = team.faults.monitor(monitor)  # a fallen agent may tumble: no flip check
     ctl, solver = scenario.control, scenario.solver
     if ctl.rate is None:
         log = run_continuous(
@@ -51,7 +64,7 @@ def simulate(scenario: Scenario, progress: Progress | None = None) -> Result:
         )
     k = team.n_dof
     states = np.array(log.state)
-    return Result(
+    result = Result(
         time=np.array(log.time),
         q=states[:, :, :k],
         qd=states[:, :, k : 2 * k],
@@ -71,4 +84,9 @@ def simulate(scenario: Scenario, progress: Progress | None = None) -> Result:
         detection_radius=scenario.avoidance.detection_radius,
         safe_distance=scenario.avoidance.safe_distance,
         extra={"min_step_distance": log.min_step_distance},
+        joint_saturated=np.array(log.joint_saturated, dtype=bool),
     )
+    result.extra["backend"] = "reference"
+    if team.faults is not None:
+        result.extra["faults"] = team.faults.report(result)
+    return result

@@ -9,6 +9,7 @@ when not needed.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -34,6 +35,7 @@ class Team:
     filtered_rate: bool  # φ̇_d from a filter state (continuous) / previous sample (sampled)
     estimate_acc: bool  # full law: q̈ from a filter of q̇
     tau: float  # filter time constant, s
+    faults: Any = None  # quadmanip.sim.faults.FaultModel, or None: the nominal loop
 
     @property
     def n_dof(self) -> int:
@@ -89,6 +91,10 @@ class Team:
             euler_memory = z_phi
         if acc is None and z_v is not None:
             acc = (qd - z_v) / self.tau
+        if self.faults is not None:
+            return self.faults.control(
+                self, t, x, terms, euler_memory, memory_time or self.tau, acc
+            )
         out = self.controller(t, q, qd, terms, euler_memory, memory_time or self.tau, acc)
         return Signals(out, self.actuators(q, out.u))
 
@@ -97,7 +103,8 @@ class Team:
         q, qd, z_phi, z_v = self.split(x)
         terms = self.robot.dynamics_terms(q, qd)
         sig = self.control(t, x, terms)
-        qdd = accelerations(terms, qd, self.actuators.force(q, sig.actuation))
+        wind = self.faults.external_force(t, q, qd) if self.faults is not None else None
+        qdd = accelerations(terms, qd, self.actuators.force(q, sig.actuation), wind)
         parts = [qd, qdd]
         if z_phi is not None:
             parts.append((sig.control.euler_desired - z_phi) / self.tau)
@@ -105,11 +112,12 @@ class Team:
             parts.append((qd - z_v) / self.tau)
         return np.concatenate(parts, axis=1), sig
 
-    def plant_derivative(self, x: np.ndarray, act: Actuation) -> np.ndarray:
-        """ẋ of the plant alone under held actuator commands (sampled-data control)."""
+    def plant_derivative(self, x: np.ndarray, act: Actuation, t: float = 0.0) -> np.ndarray:
+        """ẋ of the plant alone under held actuator commands (sampled-data control) at t."""
         q, qd, _, _ = self.split(x)
         terms = self.robot.dynamics_terms(q, qd)
-        qdd = accelerations(terms, qd, self.actuators.force(q, act))
+        wind = self.faults.external_force(t, q, qd) if self.faults is not None else None
+        qdd = accelerations(terms, qd, self.actuators.force(q, act), wind)
         out = np.zeros_like(x)
         out[:, : self.n_dof] = qd
         out[:, self.n_dof : 2 * self.n_dof] = qdd

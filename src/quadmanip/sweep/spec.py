@@ -22,6 +22,8 @@ The format (``docs/sweeps.md`` has the full reference)::
     [execution]
     scheduler = "tcp://10.0.0.1:8786"  # optional: an existing Dask cluster
     workers = 4                        # optional: size of the embedded LocalCluster
+    run_timeout = 600                  # optional: wall-clock s before a run is stopped
+    max_steps = 50000                  # optional: solver steps before a run is "stalled"
 
     [output]
     trajectories = false               # write DIR/trajectories/<run_id>.nc per run
@@ -30,7 +32,8 @@ Axes with the same ``zip = "label"`` are paired element by element (equal length
 of crossed. Each run's seed comes from ``SeedSequence(seed).spawn(n_runs)[index]``; its run
 id is a hash of everything that decides its result (the base scenario's text, the overrides,
 the swept values, the repetition, the jitter and the seed), so a resumed sweep recognises
-the runs it already has.
+the runs it already has. ``max_steps`` is part of the id (it decides results); the other
+``[execution]`` keys are not.
 """
 
 from __future__ import annotations
@@ -73,7 +76,7 @@ _AXIS_KINDS = ("values", "range", "logrange", "random")
 _RANDOM = ("uniform", "loguniform", "normal", "integers")
 _SECTION_KEYS = {
     "repetitions": {"count", "position_jitter"},
-    "execution": {"scheduler", "workers", "dashboard"},
+    "execution": {"scheduler", "workers", "dashboard", "run_timeout", "max_steps"},
     "output": {"trajectories"},
 }
 
@@ -129,6 +132,8 @@ class SweepSpec:
     workers: int | None
     dashboard: str | None
     trajectories: bool
+    run_timeout: float | None
+    max_steps: int | None
     runs: tuple[RunSpec, ...] = field(repr=False)
     text: str = field(default="", repr=False)  # the sweep file's own text
 
@@ -156,6 +161,8 @@ class SweepSpec:
             "repetitions": self.repetitions,
             "position_jitter": list(self.position_jitter),
             "trajectories": self.trajectories,
+            "run_timeout": self.run_timeout,
+            "max_steps": self.max_steps,
             "n_runs": len(self.runs),
             "run_ids": [r.run_id for r in self.runs],
         }
@@ -255,7 +262,7 @@ def _parse_axis(label: str, path: str, raw: Any, seed: int) -> Axis:
     if isinstance(raw, list):
         if not raw:
             raise _err(label, where, "has no values; give at least one, e.g. [0.25, 0.5]")
-        return Axis(path=path, values=tuple(raw))
+        raw = {"values": raw}
     if not isinstance(raw, Mapping):
         raise _err(
             label, where, f"expected a list of values or a table like {{ values = [...] }}, "
@@ -345,8 +352,15 @@ def _parse_axis(label: str, path: str, raw: Any, seed: int) -> Axis:
                 if a != int(a) or b != int(b):
                     raise _err(label, where, "low and high must be integers for integers")
                 values = rng.integers(int(a), int(b), count, endpoint=True).tolist()
+    if kind != "random":
+        seen = [_canonical(v) for v in values]
+        for pos, text in enumerate(seen):
+            if text in seen[:pos]:
+                raise _err(label, where, f"has the value {_show(values[pos])} more than once; "
+                           "every grid point must differ (use [repetitions] for repeats)")
+    kind_label = f"random:{raw['random']}" if kind == "random" else kind
     return Axis(path=path, values=tuple(values), also=tuple(a.strip() for a in also),
-                zip=zip_label, kind=kind if kind != "random" else f"random:{dist}")
+                zip=zip_label, kind=kind_label)
 
 
 def _grid(label: str, axes: list[Axis]) -> list[dict[str, Any]]:
@@ -507,8 +521,6 @@ def parse_sweep(text: str, label: str = "sweep", directory: Path | None = None,
         if sigma < 0:
             raise _err(label, "repetitions.position_jitter", f"must be ≥ 0, got {sigma:g}")
         jitter.append(sigma)
-    if any(jitter) and any(p.startswith("agents") for p in seen):
-        pass  # allowed: jitter perturbs whatever positions the run ends up with
 
     execution = raw.get("execution", {})
     scheduler = execution.get("scheduler")
@@ -524,6 +536,14 @@ def parse_sweep(text: str, label: str = "sweep", directory: Path | None = None,
         dashboard = None
     elif not isinstance(dashboard, str):
         raise _err(label, "execution.dashboard", 'must be true, false or an address ":8787"')
+    run_timeout = execution.get("run_timeout")
+    if run_timeout is not None:
+        run_timeout = _finite(label, "execution.run_timeout", run_timeout, "the timeout")
+        if run_timeout <= 0:
+            raise _err(label, "execution.run_timeout", "must be > 0 s of wall time")
+    max_steps = execution.get("max_steps")
+    if max_steps is not None:
+        max_steps = _count(label, "execution.max_steps", max_steps)
     trajectories = raw.get("output", {}).get("trajectories", False)
     if not isinstance(trajectories, bool):
         raise _err(label, "output.trajectories", "must be true or false")
@@ -537,7 +557,7 @@ def parse_sweep(text: str, label: str = "sweep", directory: Path | None = None,
             index = len(runs)
             seed_i = run_seed(seed, index)
             run_overrides = {**overrides, **point}
-            key = {
+            identity = {
                 "base_sha256": base_sha,
                 "strict": strict,
                 "overrides": run_overrides,
@@ -545,7 +565,9 @@ def parse_sweep(text: str, label: str = "sweep", directory: Path | None = None,
                 "position_jitter": jitter,
                 "seed": seed_i,
             }
-            run_id = hashlib.sha256(_canonical(key).encode()).hexdigest()[:16]
+            if max_steps is not None:  # it decides results, unlike the other [execution] keys
+                identity["max_steps"] = max_steps
+            run_id = hashlib.sha256(_canonical(identity).encode()).hexdigest()[:16]
             if run_id in ids:
                 raise _err(label, "axes", "two runs have the same parameters (repeated values "
                            "on an axis?); make every grid point distinct")
@@ -560,7 +582,9 @@ def parse_sweep(text: str, label: str = "sweep", directory: Path | None = None,
         base_kind=base_kind, base_ref=base_ref, base_text=base_text, seed=seed, strict=strict,
         overrides=overrides, axes=tuple(axes), repetitions=count,
         position_jitter=(jitter[0], jitter[1], jitter[2]), scheduler=scheduler, workers=workers,
-        dashboard=dashboard, trajectories=trajectories, runs=tuple(runs), text=text,
+        dashboard=dashboard, trajectories=trajectories, run_timeout=run_timeout,
+        max_steps=max_steps,
+        runs=tuple(runs), text=text,
     )
 
 

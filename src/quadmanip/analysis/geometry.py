@@ -1,0 +1,216 @@
+"""World-frame geometry of the robots, shared by the 3-D figures, the animations and the viewer.
+
+A robot is drawn as a *skeleton* of world points computed from its generalised
+coordinates with :meth:`AerialManipulator.body_poses`: the quadrotor's centre, its four
+rotor hubs at body +x, +y, −x, −y (rotors 1-4), the chain of arm joints ending at the tip
+of the last link, and, when a component is carried, the four corners of the plate.
+Everything here is vectorised over any leading shape of ``q``.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+ROTOR_RADIUS_FRACTION = 0.3  # rotor circle radius as a fraction of the arm length
+DEFAULT_PLATE_HALF_DIAGONAL = 0.5
+
+__all__ = [
+    "ROTOR_RADIUS_FRACTION",
+    "Skeleton",
+    "has_component",
+    "nice_bounds",
+    "plate_half_diagonal",
+    "robot_for_scenario",
+    "robot_reach",
+    "rotor_rings",
+    "scenario_get",
+    "skeleton",
+    "sphere_wireframe",
+]
+
+
+def scenario_get(scenario: Any, *keys: str, default: Any = None) -> Any:
+    """scenario.robot.component and the like, for a Scenario, a dict or None."""
+    value = scenario
+    for key in keys:
+        if value is None:
+            return default
+        value = value.get(key) if isinstance(value, dict) else getattr(value, key, None)
+    return default if value is None else value
+
+
+def has_component(scenario: Any) -> bool:
+    return bool(scenario_get(scenario, "robot", "component", default=False))
+
+
+def robot_for_scenario(scenario: Any) -> Any:
+    """The :class:`AerialManipulator` a scenario (object, dict or None) names; default paper."""
+    from quadmanip.errors import PhysicalConsistencyWarning
+    from quadmanip.model import presets
+    from quadmanip.sim.build import robot_for
+
+    component = has_component(scenario)
+    preset = scenario_get(scenario, "robot", "preset", default="paper")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PhysicalConsistencyWarning)
+        if preset == "physical":
+            spec = presets.physical_spec(component=component)
+        elif preset == "three-joint":
+            spec = presets.three_joint_spec(component=component)
+        else:
+            spec = presets.paper_spec(component=component)
+    return robot_for(spec)  # cached per spec: building one compiles its dynamics
+
+
+def plate_half_diagonal(body: Any) -> float:
+    """Half the diagonal of a thin square plate whose normal is its frame's x axis.
+
+    Its moment about the normal is m a²/6, so the side is a = √(6 I_xx / m) and the half
+    diagonal a/√2 (0.5 m for the paper's plate of side 1/√2).
+    """
+    try:
+        side = math.sqrt(6.0 * float(body.inertia[0][0]) / float(body.mass))
+    except (AttributeError, TypeError, ValueError, ZeroDivisionError):
+        return DEFAULT_PLATE_HALF_DIAGONAL
+    return side / math.sqrt(2.0) if side > 0 else DEFAULT_PLATE_HALF_DIAGONAL
+
+
+def robot_reach(spec: Any) -> float:
+    """An upper bound of how far any drawn point lies from the quadrotor's centre."""
+    reach = float(spec.quadrotor.arm_length) * (1.0 + ROTOR_RADIUS_FRACTION)
+    arm = sum(float(link.length) for link in spec.links)
+    plate = plate_half_diagonal(spec.component) if spec.component is not None else 0.0
+    return max(reach, arm + plate)
+
+
+@dataclass
+class Skeleton:
+    """World points of robots; every array has the leading shape of ``q`` without n_dof."""
+
+    centre: np.ndarray  # (..., 3) quadrotor centre of mass
+    ex: np.ndarray  # (..., 3) body x axis
+    ey: np.ndarray  # (..., 3) body y axis
+    rotors: np.ndarray  # (..., 4, 3) rotor hubs at +x, +y, -x, -y
+    links: np.ndarray  # (..., p + 1, 3) arm chain: link 1's origin ... last link's tip
+    plate: np.ndarray | None  # (..., 4, 3) corners of the carried plate, or None
+
+    def scaled(self, factor: float) -> Skeleton:
+        """The robots drawn ``factor`` times larger about their own centres."""
+        if factor == 1.0:
+            return self
+        c = self.centre[..., None, :]
+        return Skeleton(
+            centre=self.centre,
+            ex=self.ex,
+            ey=self.ey,
+            rotors=c + factor * (self.rotors - c),
+            links=c + factor * (self.links - c),
+            plate=None if self.plate is None else c + factor * (self.plate - c),
+        )
+
+    def points(self) -> np.ndarray:
+        """(..., K, 3): centre, rotors, links and plate corners stacked (the viewer layout)."""
+        parts = [self.centre[..., None, :], self.rotors, self.links]
+        if self.plate is not None:
+            parts.append(self.plate)
+        return np.concatenate(parts, axis=-2)
+
+
+def skeleton(robot: Any, q: np.ndarray) -> Skeleton:
+    """The skeleton of ``robot`` at coordinates ``q`` (shape (..., n_dof))."""
+    q = np.asarray(q, dtype=float)
+    lead = q.shape[:-1]
+    flat = q.reshape(-1, q.shape[-1])
+    spec = robot.spec
+    d = float(spec.quadrotor.arm_length)
+    if flat.shape[0] == 0:
+        p = robot.n_joints
+        empty = np.zeros((*lead, 3))
+        return Skeleton(
+            empty,
+            empty,
+            empty,
+            np.zeros((*lead, 4, 3)),
+            np.zeros((*lead, p + 1, 3)),
+            np.zeros((*lead, 4, 3)) if spec.component is not None else None,
+        )
+    poses = robot.body_poses(flat)
+    quad = poses["quadrotor"]
+    centre, rot = quad["origin"], quad["rotation"]
+    ex, ey = rot[..., :, 0], rot[..., :, 1]
+    rotors = np.stack([centre + d * ex, centre + d * ey, centre - d * ex, centre - d * ey], 1)
+    # Links: each from its origin to the next one's, the last along its frame's -z.
+    names = robot.body_names[1 : 1 + robot.n_joints]
+    chain = [poses[name]["origin"] for name in names]
+    if names:
+        last = poses[names[-1]]
+        length = float(spec.links[len(names) - 1].length)
+        chain.append(last["origin"] - length * last["rotation"][..., :, 2])
+    links = np.stack(chain, 1) if chain else centre[:, None, :]
+    plate = None
+    if "component" in poses and spec.component is not None:
+        comp = poses["component"]
+        h = plate_half_diagonal(spec.component)
+        middle, rc = comp["com"], comp["rotation"]
+        u, w = -rc[..., :, 2], rc[..., :, 1]  # diagonals: along the last link and across it
+        plate = np.stack([middle + h * u, middle + h * w, middle - h * u, middle - h * w], 1)
+
+    def shape(a: np.ndarray, tail: tuple[int, ...]) -> np.ndarray:
+        return a.reshape(*lead, *tail)
+
+    return Skeleton(
+        centre=shape(centre, (3,)),
+        ex=shape(ex, (3,)),
+        ey=shape(ey, (3,)),
+        rotors=shape(rotors, (4, 3)),
+        links=shape(links, (links.shape[1], 3)),
+        plate=None if plate is None else shape(plate, (4, 3)),
+    )
+
+
+def rotor_rings(sk: Skeleton, radius: float, m: int = 16, closed: bool = True) -> np.ndarray:
+    """(..., 4, m (+1 if closed), 3): a circle of ``radius`` around each rotor hub."""
+    theta = np.linspace(0.0, 2.0 * math.pi, m + 1 if closed else m, endpoint=closed)
+    cos, sin = np.cos(theta)[:, None], np.sin(theta)[:, None]
+    ex, ey = sk.ex[..., None, None, :], sk.ey[..., None, None, :]
+    return sk.rotors[..., None, :] + radius * (cos * ex + sin * ey)
+
+
+def sphere_wireframe(radius: float, m: int = 32) -> np.ndarray:
+    """(5, m + 1, 3): three great circles and two parallels (±45°) of a sphere at the origin."""
+    t = np.linspace(0.0, 2.0 * math.pi, m + 1)
+    c, s, z = np.cos(t), np.sin(t), np.zeros_like(t)
+    k = 1.0 / math.sqrt(2.0)
+    rings = [
+        np.stack([c, s, z], -1),
+        np.stack([c, z, s], -1),
+        np.stack([z, c, s], -1),
+        np.stack([k * c, k * s, np.full_like(t, k)], -1),
+        np.stack([k * c, k * s, np.full_like(t, -k)], -1),
+    ]
+    return radius * np.stack(rings)
+
+
+def nice_bounds(
+    points: np.ndarray, pad: float = 0.08, margin: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """Box (lo, hi) around finite ``points`` (..., 3), padded so no axis collapses.
+
+    Each axis spans what it needs plus ``pad`` (a fraction), but at least 15 % of the
+    largest span plus 0.1 m, and ``margin`` more either side: the same metre can go on
+    every axis and a flat formation still gets a readable height.
+    """
+    pts = np.asarray(points, dtype=float).reshape(-1, 3)
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    if pts.size == 0:
+        return np.full(3, -1.0), np.full(3, 1.0)
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    mid = (lo + hi) / 2.0
+    half = np.maximum((hi - lo) / 2.0 * (1.0 + pad), 0.15 * float((hi - lo).max()) + 0.1)
+    half = half + margin
+    return mid - half, mid + half

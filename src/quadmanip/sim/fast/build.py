@@ -1,0 +1,108 @@
+"""From a Scenario to a FastTeam (sparse graphs, no n × n arrays), and whether it applies."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import scipy.sparse as sp
+
+from quadmanip.control.references import JointReference, SoftStart
+from quadmanip.control.scheme import Gains
+from quadmanip.scenario.schema import Scenario
+from quadmanip.sim.build import SampledRateWarning, initial_conditions, per_joint, robot_spec
+from quadmanip.sim.fast.graphs import sparse_adjacency
+from quadmanip.sim.fast.team import FastTeam
+
+
+def unsupported(scenario: Scenario) -> str | None:
+    """Why the fast path cannot run ``scenario`` (None: it can)."""
+    if scenario.control.law != "simplified":
+        return "control.law = 'full' (the fast path implements the simplified law (76)-(78))"
+    faults = getattr(scenario, "faults", None)
+    if faults is not None and getattr(faults, "any_active", True):
+        return "faults are configured (the fault model lives on the reference path)"
+    from quadmanip.model.compiled import _compiler
+
+    if _compiler() is None:
+        return "no C compiler (or QUADMANIP_NO_COMPILE is set)"
+    return None
+
+
+def build_fast_team(scenario: Scenario) -> tuple[FastTeam, np.ndarray, np.ndarray, sp.csr_matrix]:
+    """The fast team, its initial state (n, width), the offsets δ and the graph A (sparse)."""
+    spec = robot_spec(scenario)
+    p = spec.n_joints
+    q0, qd0 = initial_conditions(scenario, p)
+    positions = q0[:, 0:3]
+    adj_a = sparse_adjacency(scenario.graph, positions)
+    adj_b = sparse_adjacency(scenario.velocity_graph_or_default, positions)
+    offsets = np.array([a.offset for a in scenario.agents], dtype=float)
+    targets = np.array(
+        [a.joint_target if a.joint_target is not None else [0.0] * p for a in scenario.agents],
+        dtype=float,
+    ).reshape(len(scenario.agents), p)
+    g = scenario.gains
+    gains = Gains(
+        k_p=np.array(g.k_p),
+        k_phi=np.array(g.k_phi),
+        lambda_phi=np.array(g.lambda_phi),
+        k_alpha1=per_joint(g.k_alpha1, p, 5.0),
+        k_alpha2=per_joint(g.k_alpha2, p, 2.0),
+        lambda_alpha=per_joint(g.lambda_alpha, p, 10.0),
+    )
+    av = scenario.avoidance
+    ctl = scenario.control
+    jr = scenario.joint_reference
+    continuous = ctl.rate is None
+    team = FastTeam(
+        spec=spec,
+        n=len(scenario.agents),
+        mode="continuous" if continuous else "sampled",
+        gains=gains,
+        adjacency_a=adj_a,
+        adjacency_b=adj_b,
+        offsets=offsets,
+        avoidance=(av.detection_radius, av.safe_distance) if av.enabled else None,
+        safe_distance=av.safe_distance,
+        joint_reference=JointReference(
+            initial=q0[:, 6:].copy(), target=targets, switch_time=jr.switch_time,
+            shape=jr.shape, ramp_duration=jr.ramp_duration,
+        ),
+        soft_start=SoftStart(ctl.consensus_soft_start),
+        thrust_limits=(spec.quadrotor.thrust_min, spec.quadrotor.thrust_max),
+        torque_limit=scenario.robot.joint_torque_limit,
+        filtered_rate=continuous and ctl.desired_rate == "filtered",
+        tau=ctl.filter_time_constant,
+        attitude_feedforward=ctl.attitude_feedforward,
+    )
+    x0 = team.initial_state(q0, qd0) if continuous else np.concatenate([q0, qd0], axis=1)
+    return team, x0, offsets, adj_a
+
+
+
+
+def fastest_loop_rate_fast(team: FastTeam) -> float:
+    """quadmanip.sim.build.fastest_loop_rate for a FastTeam (same formula, M at hover)."""
+    g = team.gains
+    mass = team.mass_matrix(np.zeros(team.n_dof))
+    rates = [float(np.max(g.lambda_phi))]
+    att = np.linalg.eigvals(np.linalg.solve(mass[3:6, 3:6], np.diag(g.k_phi)))
+    rates.append(float(np.max(att.real)))
+    if team.p:
+        arm = np.linalg.eigvals(np.linalg.solve(mass[6:, 6:], np.diag(g.k_alpha1)))
+        rates += [float(np.max(arm.real)), float(np.max(g.lambda_alpha))]
+    return max(rates)
+
+
+def check_control_rate_fast(team: FastTeam, rate: float) -> None:
+    """quadmanip.sim.build.check_control_rate for a FastTeam (the same warning)."""
+    fastest = fastest_loop_rate_fast(team)
+    if fastest / rate > 0.5:
+        warnings.warn(
+            f"control.rate = {rate:g} Hz is too slow for these gains: the fastest loop runs at "
+            f"{fastest:.4g} 1/s, so T*rate = {fastest / rate:.3g} (a zero-order hold is "
+            f"unstable above 2); use at least {4 * fastest:.4g} Hz or softer gains",
+            SampledRateWarning,
+            stacklevel=3,
+        )

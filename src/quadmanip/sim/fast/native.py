@@ -1,0 +1,368 @@
+"""Native batch kernels: CasADi-generated C for one agent, looped over agents in C.
+
+CasADi writes C for each per-agent function; we append, for every function ``f``, a
+wrapper ``batch_f(n, in0, stride0, in1, stride1, …, out0, …)`` that runs ``f`` on agent
+0 … n−1 (an input with stride 0 is shared by all agents, e.g. the gains), optionally
+split over threads with OpenMP. ``plant_step`` also gets ``batch_rk4(n, x, thrust,
+torque, h, substeps, x_out)`` that takes several RK4 sub-steps per agent in C.
+
+The library is compiled once with the system C compiler into the cache folder of
+:mod:`quadmanip.model.compiled`, named by a hash of its source, and loaded with ctypes:
+one call per batch, no Python loop over agents, no CasADi objects at run time.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import tempfile
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from quadmanip.model.compiled import _compiler, cache_dir
+
+CFLAGS = ("-O2", "-fPIC", "-shared", "-fno-math-errno")
+#: Tuned for the machine that compiles (FMA, AVX): the plant's RK4 step runs 1.7x faster
+#: (docs/performance.md). The cache key holds the CPU's identity, so a cache folder
+#: shared between different machines never loads a library built for another CPU.
+#: QUADMANIP_PORTABLE=1 leaves it out.
+NATIVE_FLAGS = ("-march=native",)
+
+
+def _cpu_identity() -> str:
+    """What -march=native depends on: the CPU model and its feature flags."""
+    import platform
+
+    text = platform.machine() + platform.processor()
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as handle:
+            for line in handle:
+                if line.startswith(("model name", "flags", "Features", "CPU part")):
+                    text += line
+                    if line.startswith(("flags", "Features")):
+                        break
+    except OSError:
+        pass
+    return text
+
+
+def compile_flags() -> list[str]:
+    flags = list(CFLAGS)
+    if not os.environ.get("QUADMANIP_PORTABLE"):
+        flags += NATIVE_FLAGS
+    return flags
+#: Agents per batch from which the C loop is split over OpenMP threads.
+PARALLEL_MIN_AGENTS = 512
+
+
+class NativeUnavailable(RuntimeError):
+    """No C compiler (or QUADMANIP_NO_COMPILE is set): the fast path cannot be built."""
+
+
+def _wrapper(fun: ca.Function) -> str:
+    """C: batch_NAME(n, in0, s0, in1, s1, …, out, out_stride).
+
+    Input i of agent a is at in_i + a·s_i (s_i = 0: shared by all agents); the outputs of
+    agent a are written one after the other from out + a·out_stride.
+    """
+    name = fun.name()
+    n_in, n_out = fun.n_in(), fun.n_out()
+    params = ["long long n"]
+    for i in range(n_in):
+        params += [f"const double* in{i}", f"long long s{i}"]
+    params += ["double* out", "long long out_stride"]
+    body = []
+    for i in range(n_in):
+        body.append(f"    arg[{i}] = in{i} + a * s{i};")
+    offset = 0
+    for o in range(n_out):
+        body.append(f"    res[{o}] = out + a * out_stride + {offset};")
+        offset += fun.nnz_out(o)
+    return f"""
+CASADI_SYMBOL_EXPORT int batch_{name}({", ".join(params)}) {{
+  int status = 0;
+  #pragma omp parallel for schedule(static) reduction(|:status) if(n >= {PARALLEL_MIN_AGENTS})
+  for (long long a = 0; a < n; ++a) {{
+    const casadi_real* arg[{max(fun.sz_arg(), 1)}] = {{0}};
+    casadi_real* res[{max(fun.sz_res(), 1)}] = {{0}};
+    casadi_int iw[{fun.sz_iw() + 1}];
+    casadi_real w[{fun.sz_w() + 1}];
+{chr(10).join(body)}
+    status |= {name}(arg, res, iw, w, 0);
+  }}
+  return status;
+}}
+"""
+
+
+def _rk4_wrapper(fun: ca.Function) -> str:
+    """batch_rk4: ``substeps`` calls of the one-step function ``fun``(x, thrust, torque, h)."""
+    name = fun.name()
+    nx = fun.nnz_in(0)
+    return f"""
+CASADI_SYMBOL_EXPORT int batch_rk4(long long n, const double* x, const double* thrust,
+    const double* torque, double h, long long substeps, double* x_out) {{
+  int status = 0;
+  #pragma omp parallel for schedule(static) reduction(|:status) if(n >= {PARALLEL_MIN_AGENTS})
+  for (long long a = 0; a < n; ++a) {{
+    const casadi_real* arg[{max(fun.sz_arg(), 4)}] = {{0}};
+    casadi_real* res[{max(fun.sz_res(), 1)}] = {{0}};
+    casadi_int iw[{fun.sz_iw() + 1}];
+    casadi_real w[{fun.sz_w() + 1}];
+    casadi_real buf[2][{nx}];
+    const double* src = x + a * {nx};
+    double* dst = x_out + a * {nx};
+    for (long long i = 0; i < {nx}; ++i) buf[0][i] = src[i];
+    arg[1] = thrust + a * {fun.nnz_in(1)};
+    arg[2] = torque + a * {fun.nnz_in(2)};
+    arg[3] = &h;
+    int cur = 0;
+    for (long long k = 0; k < substeps; ++k) {{
+      arg[0] = buf[cur];
+      res[0] = buf[1 - cur];
+      status |= {name}(arg, res, iw, w, 0);
+      cur = 1 - cur;
+    }}
+    for (long long i = 0; i < {nx}; ++i) dst[i] = buf[cur][i];
+  }}
+  return status;
+}}
+"""
+
+
+def _compile(functions: Sequence[ca.Function], rk4: ca.Function | None, target: Path) -> None:
+    cc = _compiler()
+    if cc is None:
+        raise NativeUnavailable(
+            "fast path: no C compiler found (or QUADMANIP_NO_COMPILE is set)"
+        )
+    tag = target.stem
+    with tempfile.TemporaryDirectory() as tmp:
+        src_name = f"{tag}.c"
+        gen = ca.CodeGenerator(src_name, {"with_header": False})
+        for fun in functions:
+            gen.add(fun)
+        cwd = os.getcwd()
+        try:
+            os.chdir(tmp)
+            gen.generate()
+        finally:
+            os.chdir(cwd)
+        source = Path(tmp, src_name).read_text()
+        # The generated file ends its extern "C" block; our wrappers go after it.
+        source += "\n".join(_wrapper(f) for f in functions)
+        if rk4 is not None:
+            source += _rk4_wrapper(rk4)
+        flags = [*compile_flags(), *(["-fopenmp"] if _use_openmp(cc) else [])]
+        target.parent.mkdir(parents=True, exist_ok=True)
+        src_path = Path(tmp, src_name)
+        src_path.write_text(source)
+        partial = Path(tmp, target.name)
+        result = subprocess.run(
+            [cc, *flags, str(src_path), "-o", str(partial), "-lm"],
+            capture_output=True, text=True,
+        )
+        if result.returncode != 0 and any(f in flags for f in NATIVE_FLAGS):
+            portable = [f for f in flags if f not in NATIVE_FLAGS]
+            result = subprocess.run(
+                [cc, *portable, str(src_path), "-o", str(partial), "-lm"],
+                capture_output=True, text=True,
+            )
+        if result.returncode != 0:
+            raise NativeUnavailable(
+                f"fast path: compiling {tag} failed: {result.stderr.strip()[:500]}"
+            )
+        staged = target.with_suffix(f".{os.getpid()}.tmp")
+        shutil.copyfile(partial, staged)
+        os.replace(staged, target)
+
+
+_OPENMP: dict[str, bool] = {}
+
+
+def _use_openmp(cc: str) -> bool:
+    """OpenMP only on request (QUADMANIP_OPENMP=1): on a shared or loaded machine the
+    threads' barriers cost more than they save (measured, docs/performance.md)."""
+    if not os.environ.get("QUADMANIP_OPENMP"):
+        return False
+    if cc not in _OPENMP:
+        with tempfile.TemporaryDirectory() as tmp:
+            src = Path(tmp, "omp.c")
+            src.write_text("#include <omp.h>\nint f(void){return omp_get_max_threads();}\n")
+            res = subprocess.run(
+                [cc, "-fopenmp", "-fPIC", "-shared", str(src), "-o", str(Path(tmp, "omp.so"))],
+                capture_output=True,
+            )
+            _OPENMP[cc] = res.returncode == 0
+    return _OPENMP[cc]
+
+
+@dataclass(frozen=True)
+class FunctionInfo:
+    """What the Python side needs to know about one compiled per-agent function."""
+
+    name: str
+    nnz_in: tuple[int, ...]
+    nnz_out: tuple[int, ...]
+    shape_out: tuple[tuple[int, int], ...]
+    # Structural nonzeros of each output, in CasADi's column-major order: (rows, cols).
+    pattern_out: tuple[tuple[tuple[int, ...], tuple[int, ...]], ...]
+
+    @classmethod
+    def of(cls, fun: ca.Function) -> FunctionInfo:
+        patterns = []
+        for o in range(fun.n_out()):
+            sparsity = fun.sparsity_out(o)
+            rows, cols = sparsity.get_triplet()
+            patterns.append((tuple(int(r) for r in rows), tuple(int(c) for c in cols)))
+        return cls(
+            fun.name(),
+            tuple(fun.nnz_in(i) for i in range(fun.n_in())),
+            tuple(fun.nnz_out(o) for o in range(fun.n_out())),
+            tuple(tuple(fun.size_out(o)) for o in range(fun.n_out())),  # type: ignore[misc]
+            tuple(patterns),
+        )
+
+    def to_json(self) -> dict:
+        return {
+            "name": self.name, "nnz_in": self.nnz_in, "nnz_out": self.nnz_out,
+            "shape_out": self.shape_out, "pattern_out": self.pattern_out,
+        }
+
+    @classmethod
+    def from_json(cls, data: dict) -> FunctionInfo:
+        return cls(
+            data["name"], tuple(data["nnz_in"]), tuple(data["nnz_out"]),
+            tuple(tuple(s) for s in data["shape_out"]),  # type: ignore[misc]
+            tuple((tuple(r), tuple(c)) for r, c in data["pattern_out"]),
+        )
+
+
+class BatchFunction:
+    """``f(n, *inputs) -> outputs``: one per-agent CasADi function run over n agents in C.
+
+    Inputs are C-contiguous float64 arrays, either ``(n, nnz_in)`` (per agent) or
+    ``(nnz_in,)`` (shared by all agents). The outputs come back as column blocks of one
+    ``(n, Σ nnz_out)`` array: output o of agent a is ``block[a, offsets[o]:offsets[o+1]]``,
+    the output's structural nonzeros in CasADi's column-major order
+    (``info.pattern_out[o]`` gives their (rows, cols)).
+    """
+
+    def __init__(self, lib: ctypes.CDLL, info: FunctionInfo) -> None:
+        self.info = info
+        self.name = info.name
+        self.nnz_in, self.nnz_out = info.nnz_in, info.nnz_out
+        self.offsets = np.concatenate([[0], np.cumsum(self.nnz_out)]).astype(int)
+        self.width_out = int(self.offsets[-1])
+        c = getattr(lib, f"batch_{self.name}")
+        c.restype = ctypes.c_int
+        c.argtypes = (
+            [ctypes.c_longlong]
+            + [ctypes.c_void_p, ctypes.c_longlong] * len(self.nnz_in)
+            + [ctypes.c_void_p, ctypes.c_longlong]
+        )
+        self._c = c
+
+    def check(self, n: int, *inputs: np.ndarray) -> None:
+        """Raise if an input has the wrong size, dtype or layout (once, before the loop)."""
+        for i, a in enumerate(inputs):
+            size = self.nnz_in[i]
+            ok = a.dtype == np.float64 and a.flags.c_contiguous and (
+                a.shape == (size,) or a.shape == (n, size)
+            )
+            if not ok:
+                raise ValueError(
+                    f"{self.name}: input {i} must be C-contiguous float64 of shape ({size},) "
+                    f"or ({n}, {size}), got {a.dtype} {a.shape}"
+                )
+
+    def __call__(self, n: int, *inputs: np.ndarray) -> list[np.ndarray]:
+        """Checked call; the outputs as separate (n, nnz) views of one block."""
+        arrays = [np.ascontiguousarray(a, dtype=np.float64) for a in inputs]
+        self.check(n, *arrays)
+        block = self.call_block(n, arrays, [a.ctypes.data for a in arrays])
+        return [block[:, self.offsets[o] : self.offsets[o + 1]] for o in range(len(self.nnz_out))]
+
+    def call_block(
+        self, n: int, arrays: Sequence[np.ndarray], pointers: Sequence[int]
+    ) -> np.ndarray:
+        """Unchecked call with the inputs' data pointers given (kept alive by ``arrays``)."""
+        args: list[object] = [n]
+        for a, ptr in zip(arrays, pointers, strict=True):
+            args += [ptr, 0 if a.ndim == 1 else a.shape[1]]
+        block = np.empty((n, self.width_out))
+        args += [block.ctypes.data, self.width_out]
+        status = self._c(*args)
+        if status:
+            raise RuntimeError(f"{self.name}: the compiled function failed ({status})")
+        return block
+
+
+class NativeLibrary:
+    """The compiled kernels of one robot, loaded from the cache (built on first use).
+
+    ``key`` names everything the generated code depends on (the spec, the source of the
+    symbolic closed loop, CasADi's version); a library whose key is already in the cache
+    loads without building any CasADi expression, so a later process starts in
+    milliseconds.
+    """
+
+    def __init__(
+        self, key: str, build: Callable[[], tuple[list[ca.Function], ca.Function | None]],
+        tag: str = "cl",
+    ) -> None:
+        digest = hashlib.sha256(
+            (key + ca.CasadiMeta.version() + " ".join(compile_flags()) + str(_use_openmp("cc"))
+             + (_cpu_identity() if not os.environ.get("QUADMANIP_PORTABLE") else "")).encode()
+        ).hexdigest()[:20]
+        target = cache_dir() / f"{tag}_{digest}.so"
+        meta_path = target.with_suffix(".json")
+        if not (target.exists() and meta_path.exists()):
+            functions, rk4 = build()
+            _compile(functions, rk4, target)
+            meta = {
+                "functions": [FunctionInfo.of(f).to_json() for f in functions],
+                "rk4": None if rk4 is None else {"nx": rk4.nnz_in(0)},
+            }
+            staged = meta_path.with_suffix(f".{os.getpid()}.tmp")
+            staged.write_text(json.dumps(meta))
+            os.replace(staged, meta_path)
+        meta = json.loads(meta_path.read_text())
+        self.path = target
+        self._lib = ctypes.CDLL(str(target))
+        infos = [FunctionInfo.from_json(d) for d in meta["functions"]]
+        self.functions = {i.name: BatchFunction(self._lib, i) for i in infos}
+        self._rk4 = None
+        if meta["rk4"] is not None:
+            c = self._lib.batch_rk4
+            c.restype = ctypes.c_int
+            c.argtypes = [ctypes.c_longlong, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p,
+                          ctypes.c_double, ctypes.c_longlong, ctypes.c_void_p]
+            self._rk4 = c
+
+    def __getitem__(self, name: str) -> BatchFunction:
+        return self.functions[name]
+
+    def rk4(
+        self, x: np.ndarray, thrust: np.ndarray, torque: np.ndarray, h: float, substeps: int,
+    ) -> np.ndarray:
+        """``substeps`` RK4 steps of length h of every agent's plant; x is (n, 2k)."""
+        if self._rk4 is None:
+            raise RuntimeError("this library has no plant step")
+        x = np.ascontiguousarray(x, dtype=np.float64)
+        thrust = np.ascontiguousarray(thrust, dtype=np.float64)
+        torque = np.ascontiguousarray(torque, dtype=np.float64)
+        out = np.empty_like(x)
+        status = self._rk4(x.shape[0], x.ctypes.data, thrust.ctypes.data, torque.ctypes.data,
+                           float(h), int(substeps), out.ctypes.data)
+        if status:
+            raise RuntimeError(f"plant step: the compiled function failed ({status})")
+        return out

@@ -1,0 +1,238 @@
+"""The fast path's time loops: the same semantics as :mod:`quadmanip.sim.integrate`.
+
+``run_continuous_fast`` steps a scipy ``OdeSolver`` (or fixed-step RK4) on
+:meth:`FastTeam.rhs` with the exact Jacobian :meth:`FastTeam.jacobian`; ``run_sampled_fast``
+holds the controller's commands for one period and takes the plant's RK4 sub-steps in C.
+Logging, event detection (with the same bisection on the dense output), the first-order
+φ_d filter of sampled runs and the counters follow ``integrate.run_continuous`` and
+``integrate.run_sampled`` line by line; only the cheap "nothing happened" checks are done
+here, and whenever one fires the reference :class:`Monitor` decides and words the event.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from quadmanip.sim.fast.record import Recorder
+from quadmanip.sim.fast.team import FastTeam, Pairs
+from quadmanip.sim.integrate import (
+    _RK4,
+    SOLVERS,
+    Progress,
+    _first_bad_time,
+    _sample_times,
+    _ScipyStepper,
+    _Stepper,
+)
+from quadmanip.sim.monitor import DIVERGENCE_BOUND, Monitor
+from quadmanip.sim.result import Event
+
+JACOBIAN_METHODS = ("LSODA", "BDF", "Radau")
+
+
+def _finite(x: np.ndarray) -> bool:
+    """Finite and within the divergence bound (a NaN makes the max NaN, so False)."""
+    return bool(np.abs(x).max() <= DIVERGENCE_BOUND)
+
+
+def _maybe_event(x: np.ndarray, monitor: Monitor, pairs: Pairs | None) -> bool:
+    """False only when Monitor.check would certainly find nothing at x."""
+    if not _finite(x):
+        return True
+    if np.abs(x[:, 3:5]).max() >= monitor.flip_angle:
+        return True
+    if pairs is not None and pairs.d2.size:
+        r = monitor.safe_distance
+        return bool(pairs.d2.min() <= r * r)
+    return False
+
+
+def _empty_pairs() -> Pairs:
+    return Pairs(np.zeros(0, np.intp), np.zeros(0, np.intp), np.zeros(0))
+
+
+def _pairs(team: FastTeam, x: np.ndarray) -> Pairs:
+    """The team's pairs at x (none for a single agent or a non-finite state)."""
+    if team.n < 2 or not _finite(x):
+        return _empty_pairs()
+    return team.pairs(np.ascontiguousarray(x[:, 0:3]))
+
+
+def _track_min_distance(rec: Recorder, pairs: Pairs) -> None:
+    """The closest approach over all steps, from the pairs the step found anyway.
+
+    Exact whenever some pair came within the search radius at some step (then the
+    closest approach is among them) and always for teams small enough to search all
+    pairs; otherwise the steps without a pair inside R count as > R and the value is the
+    minimum over the logged samples (the reference path runs a nearest-neighbour query
+    every step for this one number).
+    """
+    if pairs.d2.size:
+        rec.min_step_distance = min(rec.min_step_distance, math.sqrt(float(pairs.d2.min())))
+
+
+def _error(rec: Recorder, t: float, exc: BaseException) -> None:
+    message = " ".join(f"{type(exc).__name__}: {exc}".split())
+    rec.stop(Event("error", float(t), (), f"the run failed at t = {float(t):.6g} s: {message}"))
+
+
+def run_continuous_fast(
+    team: FastTeam,
+    x0: np.ndarray,
+    t_end: float,
+    sample_dt: float,
+    monitor: Monitor,
+    rec: Recorder,
+    method: str = "LSODA",
+    rtol: float = 1e-6,
+    atol: float = 1e-8,
+    max_step: float = 0.05,
+    fixed_dt: float = 1e-3,
+    progress: Progress | None = None,
+) -> Recorder:
+    """Integrate the continuous closed loop from x0 on [0, t_end] (integrate.run_continuous)."""
+    shape = x0.shape
+    fun = team.rhs
+    jac: Callable | None = team.jacobian if method in JACOBIAN_METHODS else None
+    samples = _sample_times(t_end, sample_dt)
+    rec.record(0.0, x0, team.derivative(0.0, x0)[1], _pairs(team, x0))
+    next_sample = 1
+    if _maybe_event(x0, monitor, _pairs(team, x0)):
+        event = monitor.check(0.0, x0)
+        if event is not None:
+            rec.stop(event)
+            return rec
+    if method == "RK4":
+        stepper: _Stepper = _RK4(fun, x0.ravel(), t_end, fixed_dt)
+    else:
+        solver = SOLVERS[method](
+            fun, 0.0, x0.ravel(), t_end, rtol=rtol, atol=atol, max_step=max_step, jac=jac
+        )
+        stepper = _ScipyStepper(solver)
+    try:
+        while stepper.t < t_end:
+            t_old = stepper.t
+            message = stepper.step()
+            if message is not None:
+                rec.stop(Event("diverged", t_old, (), f"solver failed: {message}"))
+                break
+            rec.steps += 1
+            t_new = stepper.t
+            x_new = stepper.y.reshape(shape)
+            dense: list[Callable] = []  # built only when a sample or an event needs it
+
+            def interp(t: float, dense=dense) -> np.ndarray:
+                if not dense:
+                    dense.append(stepper.dense())
+                return dense[0](t)
+
+            def state_at(t: float) -> np.ndarray:
+                return np.asarray(interp(t)).reshape(shape)
+
+            pairs = _pairs(team, x_new)
+            event = None
+            if _maybe_event(x_new, monitor, pairs):
+                event = monitor.check(t_new, x_new)
+            t_stop = t_new
+            if event is not None:
+                t_stop = _first_bad_time(
+                    interp, t_old, t_new, lambda t: monitor.check(t, state_at(t)) is not None
+                )
+                event = monitor.check(t_stop, state_at(t_stop)) or event
+            while next_sample < len(samples) and samples[next_sample] <= t_stop + 1e-12:
+                ts = float(samples[next_sample])
+                xs = x_new if abs(ts - t_new) < 1e-12 else state_at(ts)
+                rec.record(ts, xs, team.derivative(ts, xs)[1], _pairs(team, xs))
+                next_sample += 1
+            if team.n > 1:
+                _track_min_distance(rec, pairs)
+            if event is not None:
+                xe = state_at(t_stop)
+                if rec.last_time < t_stop - 1e-12:
+                    rec.record(t_stop, xe, team.derivative(t_stop, xe)[1], _pairs(team, xe))
+                event.time = t_stop
+                rec.stop(event)
+                break
+            if progress is not None:
+                progress(t_new)
+    except KeyboardInterrupt:
+        rec.stop(Event("interrupted", stepper.t, (), "interrupted by the user"))
+    except Exception as exc:  # reported as the run's status, never lost
+        _error(rec, stepper.t, exc)
+    rec.rhs_evaluations = team.rhs_evaluations
+    rec.jacobian_evaluations = team.jacobian_evaluations
+    return rec
+
+
+def sampled_log_count(t_end: float, rate: float, sample_dt: float) -> int:
+    """How many samples run_sampled logs (k % log_every == 0, and the last period)."""
+    period = 1.0 / rate
+    n_periods = int(math.floor(t_end / period + 1e-9))
+    log_every = max(1, int(round(sample_dt / period)))
+    count = n_periods // log_every + 1
+    return count + (1 if n_periods % log_every else 0)
+
+
+def run_sampled_fast(
+    team: FastTeam,
+    x0: np.ndarray,
+    t_end: float,
+    rate: float,
+    sample_dt: float,
+    monitor: Monitor,
+    rec: Recorder,
+    plant_dt: float = 1e-3,
+    use_desired_rate: bool = True,
+    progress: Progress | None = None,
+) -> Recorder:
+    """Sampled-data control at ``rate`` Hz (zero-order hold), plant by RK4 sub-steps in C."""
+    period = 1.0 / rate
+    n_periods = int(math.floor(t_end / period + 1e-9))
+    sub = max(1, int(math.ceil(period / plant_dt - 1e-9)))
+    h = period / sub
+    log_every = max(1, int(round(sample_dt / period)))
+    x = np.ascontiguousarray(x0, dtype=float).copy()
+    z: np.ndarray | None = None  # filter state of φ_d: φ̇_d = (φ_d − z)/τ
+    blend = 1.0 - math.exp(-period / team.tau)
+    par_on = team.sampled_parameters(team.tau, rate_on=True)
+    par_off = team.sampled_parameters(team.tau, rate_on=False)
+    k = 0
+    try:
+        for k in range(n_periods + 1):
+            t = k * period
+            pairs = _pairs(team, x)
+            if k > 0 and x.shape[0] > 1:
+                _track_min_distance(rec, pairs)
+            if use_desired_rate and z is None:
+                # first sample: the filter starts at rest on φ_d, so φ̇_d = 0
+                first = team.control(t, x, None, par_off, pairs)
+                z = first.control.euler_desired.copy()
+            if use_desired_rate:
+                sig = team.control(t, x, z, par_on, pairs)
+            else:
+                sig = team.control(t, x, None, par_off, pairs)
+            if z is not None:
+                # the same first-order filter as the continuous runs, discretised exactly
+                z = z + blend * (sig.control.euler_desired - z)
+            if k % log_every == 0 or k == n_periods:
+                rec.record(t, x, sig, pairs)
+            if _maybe_event(x, monitor, pairs):
+                event = monitor.check(t, x)
+                if event is not None:
+                    rec.stop(event)
+                    break
+            if k == n_periods:
+                break
+            x = team.plant_step(x, sig.actuation, h, sub)
+            rec.rhs_evaluations += 4 * sub
+            rec.steps += 1
+            if progress is not None:
+                progress(t + period)
+    except KeyboardInterrupt:
+        rec.stop(Event("interrupted", k * period, (), "interrupted by the user"))
+    except Exception as exc:  # reported as the run's status, never lost
+        _error(rec, k * period, exc)
+    return rec

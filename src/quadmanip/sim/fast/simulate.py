@@ -1,0 +1,136 @@
+"""``simulate`` on the fast path: build the FastTeam, run the loop, assemble the Result."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from typing import Any
+
+import numpy as np
+
+from quadmanip.scenario.schema import Scenario
+from quadmanip.sim.fast.build import build_fast_team, check_control_rate_fast
+from quadmanip.sim.fast.record import PairStats, Recorder, sample_bytes
+from quadmanip.sim.fast.run import run_continuous_fast, run_sampled_fast, sampled_log_count
+from quadmanip.sim.integrate import Progress, _sample_times
+from quadmanip.sim.monitor import Monitor
+from quadmanip.sim.result import Result
+
+#: Up to this many agents the Result carries the dense adjacency (as the reference path);
+#: above, a scipy.sparse matrix (n × n dense would be 800 MB at n = 10,000).
+DENSE_ADJACENCY_MAX = 2000
+#: output.stream = "auto" streams when the log would take more than this in memory.
+AUTO_STREAM_BYTES = 256 * 2**20
+
+
+def log_capacity(scenario: Scenario) -> int:
+    """How many samples the run logs (its logging grid), before any early stop."""
+    ctl, out = scenario.control, scenario.output
+    if ctl.rate is None:
+        return len(_sample_times(scenario.duration, out.sample_dt)) + 1
+    return sampled_log_count(scenario.duration, ctl.rate, out.sample_dt)
+
+
+def estimated_log_bytes(scenario: Scenario, n_dof: int = 8, n_joints: int = 2) -> int:
+    """What the logged samples would take in memory (for output.stream = "auto")."""
+    width = 2 * n_dof + (3 if scenario.control.rate is None else 0)
+    return log_capacity(scenario) * sample_bytes(scenario.n_agents, width, n_joints)
+
+
+def wants_stream(scenario: Scenario) -> bool:
+    """output.stream: True, False, or "auto" (when the log would exceed 256 MB)."""
+    stream = scenario.output.stream
+    if stream == "auto":
+        return estimated_log_bytes(scenario) > AUTO_STREAM_BYTES
+    return bool(stream)
+
+
+def simulate_fast(scenario: Scenario, progress: Progress | None = None,
+                  sink: Any = None) -> Result:
+    """As :func:`quadmanip.sim.simulate.simulate`, on compiled kernels (the same Result).
+
+    ``sink`` (e.g. :class:`quadmanip.io.stream.TrajectoryStream`) receives the logged
+    samples chunk by chunk; the Result's series are then read back lazily from it.
+    """
+    start = time.perf_counter()
+    team, x0, offsets, adjacency = build_fast_team(scenario)
+    monitor = Monitor(scenario.avoidance.safe_distance, team.n_dof)
+    ctl, solver, out = scenario.control, scenario.solver, scenario.output
+    build_time = time.perf_counter() - start
+    n = team.n
+    position_adjacency = adjacency.toarray() if n <= DENSE_ADJACENCY_MAX else adjacency
+    base = Result(
+        time=np.zeros(0), q=np.zeros((0, n, team.n_dof)), qd=np.zeros((0, n, team.n_dof)),
+        euler_desired=np.zeros((0, n, 3)), rotor_thrusts=np.zeros((0, n, 4)),
+        joint_torques=np.zeros((0, n, team.p)), joint_targets=np.zeros((0, n, team.p)),
+        saturated=np.zeros((0, n, 4), dtype=bool), status="running", events=[],
+        wall_time=0.0, steps=0, rhs_evaluations=0, scenario=scenario, offsets=offsets,
+        position_adjacency=position_adjacency,
+        detection_radius=scenario.avoidance.detection_radius,
+        safe_distance=scenario.avoidance.safe_distance,
+    )
+
+    def chunk_result(series: dict[str, np.ndarray], stats: PairStats) -> Result:
+        k = team.n_dof
+        state = series["state"]
+        return dataclasses.replace(
+            base, time=series["time"], q=state[:, :, :k], qd=state[:, :, k : 2 * k],
+            euler_desired=series["euler_desired"], rotor_thrusts=series["rotor_thrusts"],
+            joint_torques=series["joint_torques"], joint_targets=series["joint_targets"],
+            saturated=series["saturated"], joint_saturated=series["joint_saturated"],
+            extra={"pair_stats": stats},
+        )
+
+    rec = Recorder(log_capacity(scenario), n, team.width, team.n_dof, team.p,
+                   scenario.avoidance.safe_distance, sink=sink, chunk_result=chunk_result)
+    if ctl.rate is None:
+        run_continuous_fast(
+            team, x0, scenario.duration, out.sample_dt, monitor, rec,
+            method=solver.method, rtol=solver.rtol, atol=solver.atol,
+            max_step=solver.max_step, fixed_dt=solver.dt, progress=progress,
+        )
+    else:
+        check_control_rate_fast(team, ctl.rate)
+        run_sampled_fast(
+            team, x0, scenario.duration, ctl.rate, out.sample_dt, monitor, rec,
+            plant_dt=solver.dt, use_desired_rate=ctl.desired_rate == "filtered",
+            progress=progress,
+        )
+    series = rec.series()
+    extra: dict[str, Any] = {
+        "min_step_distance": _min_step_distance(rec),
+        "backend": "fast",
+        "jacobian_evaluations": rec.jacobian_evaluations,
+        "build_time": build_time,
+        "pair_stats": rec.pair_stats,
+    }
+    if sink is not None:
+        extra["stream"] = sink
+    return dataclasses.replace(
+        base,
+        time=series["time"],
+        q=series["q"],
+        qd=series["qd"],
+        euler_desired=series["euler_desired"],
+        rotor_thrusts=series["rotor_thrusts"],
+        joint_torques=series["joint_torques"],
+        joint_targets=series["joint_targets"],
+        saturated=series["saturated"],
+        status=rec.status,
+        events=rec.events,
+        wall_time=time.perf_counter() - start,
+        steps=rec.steps,
+        rhs_evaluations=rec.rhs_evaluations,
+        extra=extra,
+        joint_saturated=series["joint_saturated"],
+    )
+
+
+def _min_step_distance(rec: Recorder) -> float:
+    """Closest approach over the steps, or over the logged samples if no pair came near."""
+    if math.isfinite(rec.min_step_distance):
+        return rec.min_step_distance
+    logged = rec.pair_stats.min_distance[: rec.count]
+    finite = logged[np.isfinite(logged)]
+    return float(finite.min()) if finite.size else math.inf
