@@ -89,7 +89,8 @@ def test_a_collision_stops_the_run_cleanly() -> None:
     result = simulate(load_scenario("example2-smooth", overrides=overrides))
     assert result.status == "collision"
     event = result.events[-1]
-    d = np.linalg.norm(result.positions[-1, event.agents[0]] - result.positions[-1, event.agents[1]])
+    i, j = event.agents
+    d = np.linalg.norm(result.positions[-1, i] - result.positions[-1, j])
     assert d == pytest.approx(0.5, abs=1e-6)  # located on the boundary d = r
     assert result.summary()["collisions"] >= 1
 

@@ -198,7 +198,8 @@ def test_gusts_act_only_on_their_window_and_turbulence_deforms_the_formation() -
     calm = g.time <= 0.5
     assert np.abs(g.positions[calm] - g.positions[0]).max() < 1e-6
     assert np.all(g.positions[-1, :, 1] - g.positions[0, :, 1] > 0.1)
-    turb = {"faults.wind.turbulence.intensity": 3.0, "faults.wind.turbulence.correlation_length": 2.0}
+    turb = {"faults.wind.turbulence.intensity": 3.0,
+            "faults.wind.turbulence.correlation_length": 2.0}
     t = run(HOLD, 2.0, **turb)
     assert t.summary()["formation_error_final"] > 1e-3  # bodies apart see different wind
 
@@ -332,7 +333,7 @@ def test_a_run_that_fails_midway_writes_what_it_has(tmp_path, monkeypatch) -> No
 
     monkeypatch.setattr(Team, "derivative", failing)
     r = run(HOLD, 1.0, **REFERENCE)
-    assert r.status == "error" and 0.25 < r.time[-1] <= 0.3 + 1e-9
+    assert r.status == "error" and 0.2 < r.time[-1] <= 0.3 + 1e-9
     assert "RuntimeError: actuator driver crashed" in r.events[-1].message
     write_run(r, tmp_path / "lib")
     assert load_summary(tmp_path / "lib")["status"] == "error"

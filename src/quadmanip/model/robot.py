@@ -54,10 +54,10 @@ class _Batched:
         n = rows[0].shape[0]
         buf, trigger = self._buffer(n)
         for k, row in enumerate(rows):
-            buf.set_arg(k, memoryview(row))
+            buf.set_arg(k, memoryview(row))  # type: ignore[arg-type]
         outs = [np.empty((n, c, r)) for (r, c) in self._shapes]
         for k, out in enumerate(outs):
-            buf.set_res(k, memoryview(out))
+            buf.set_res(k, memoryview(out))  # type: ignore[arg-type]
         trigger()
         results = []
         for (r, c), out in zip(self._shapes, outs, strict=True):

@@ -144,9 +144,11 @@ class AgentFailureConfig(_Strict):
 class SensingConfig(_Strict):
     """What the controllers see: seeded Gaussian noise, and the avoidance sensing range.
 
-    Noise is drawn at knots ``noise_rate`` Hz apart (σ at the knots) and interpolated
-    linearly between them, so it is a deterministic function of time (a continuous ODE
-    solver can integrate it) and a seed reproduces a run bit for bit.
+    Noise is drawn at knots ``noise_rate`` Hz apart and joined by a normalised cubic
+    B-spline (N(0, σ²) at every instant, correlated over about one knot), so it is a
+    smooth deterministic function of time (a continuous ODE solver can integrate it) and
+    a seed reproduces a run bit for bit. Detection fades in over the outer 10 % of
+    ``range``.
     """
 
     position_noise: NonNegative = 0.0  # σ on p, m
@@ -180,9 +182,9 @@ class TurbulenceConfig(_Strict):
 class DragConfig(_Strict):
     """Linear drag F_b = k_b (w − v_b) on each body's centre of mass, N·s/m (our choices)."""
 
-    quadrotor: NonNegative = 0.3
-    link: NonNegative = 0.05  # every link of the arm
-    component: NonNegative = 0.5  # the carried part, if any
+    airframe: NonNegative = 0.3  # the quadrotor
+    links: NonNegative = 0.05  # every link of the arm
+    payload: NonNegative = 0.5  # the carried component, if any
 
 
 class WindConfig(_Strict):

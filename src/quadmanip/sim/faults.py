@@ -31,8 +31,10 @@ What each fault does
 * **Sensing** (``faults.sensing``): Gaussian noise on the position, velocity and attitude
   the controllers use (an agent's own estimate, and what it transmits), drawn at knots
   ``noise_rate`` Hz apart from a counter-based generator of (seed, knot) and interpolated
-  linearly, so it is a deterministic function of time; ``range`` limits the avoidance
-  term to agents within that distance (it still acts only inside R).
+  with a cubic B-spline, so it is a smooth deterministic function of time; ``range``
+  limits the avoidance term to agents within that distance (it still acts only inside
+  R); detection fades in over the range's outer 10 % (a hard cut makes the potential's
+  gradient jump from 0 to its full value, and a continuous solver chatter on it).
 * **Wind** (``faults.wind``): constant wind, "1 − cos" gusts and Dryden-spectrum
   turbulence (a seeded sum of sinusoids, travelling with speed L/T so that bodies far
   apart see different gusts) act on every body b through linear drag
@@ -64,6 +66,7 @@ import numpy as np
 from quadmanip.control.avoidance import pair_gradient_coefficient, sensed_pairs
 from quadmanip.control.graph import Graph
 from quadmanip.control.position import position_force
+from quadmanip.control.references import smoothstep
 from quadmanip.control.scheme import ControlOutput, DistributedController
 from quadmanip.errors import QuadmanipInputError
 from quadmanip.model import AerialManipulator
@@ -88,6 +91,7 @@ STREAM_DROP = 0x4452
 STREAM_TURBULENCE = 0x5455
 MAX_STALE_SLOTS = 2000  # a receiver looks back at most this many lost messages
 _CACHE_SIZE = 4096
+RANGE_FADE = 0.1  # a sensing range's detection fades in over its outer 10 %
 _EPS = 1e-9
 
 
@@ -222,15 +226,15 @@ def body_kinematics(robot: AerialManipulator) -> _Batched:
 
 
 def drag_coefficients(robot: AerialManipulator, drag: Any) -> np.ndarray:
-    """k_b per body, N·s/m: quadrotor, each link, the component."""
+    """k_b per body, N·s/m: the airframe (quadrotor), each link, the payload (component)."""
     out = []
     for name in robot.body_names:
         if name == "quadrotor":
-            out.append(drag.quadrotor)
+            out.append(drag.airframe)
         elif name == "component":
-            out.append(drag.component)
+            out.append(drag.payload)
         else:
-            out.append(drag.link)
+            out.append(drag.links)
     return np.array(out, dtype=float)
 
 
@@ -341,7 +345,8 @@ class FaultyController(DistributedController):
             coupling = coupling + np.einsum("nij,nj->ni", mass[:, p_, 3:], acc[:, 3:])
         positions, velocities = q[:, p_], qd[:, p_]
         ph = ctx.phase
-        grad = self.fault.avoidance(positions, ph) if self.avoidance is not None else 0.0
+        grad = (self.fault.avoidance(positions, ph) if self.avoidance is not None
+                else np.zeros_like(positions))
         scale = self.soft_start(t)
         rel = positions - self.offsets
         if ctx.received_positions is None:
@@ -551,9 +556,10 @@ class FaultModel:
         if positions.shape[0] > 1:
             i, j, d = sensed_pairs(positions, reach)
             if i.size:
-                force = pair_gradient_coefficient(d * d, R, r)[:, None] * (
-                    positions[i] - positions[j]
-                )
+                coef = pair_gradient_coefficient(d * d, R, r)
+                if reach < R:  # detection fades in over the range's outer edge
+                    coef = coef * smoothstep((reach - d) / (RANGE_FADE * reach))[0]
+                force = coef[:, None] * (positions[i] - positions[j])
                 np.add.at(grad, i, force)
                 np.add.at(grad, j, -force)
         grad[phase.hover] = 0.0

@@ -17,6 +17,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import scipy.integrate as si
@@ -64,8 +65,10 @@ class Log:
 
     def trim(self) -> None:
         """Cut every series to the shortest (a signal may land between two appends)."""
-        series = [self.time, self.state, self.euler_desired, self.rotor_thrusts,
-                  self.joint_torques, self.joint_targets, self.saturated, self.joint_saturated]
+        series: list[list[Any]] = [
+            self.time, self.state, self.euler_desired, self.rotor_thrusts,
+            self.joint_torques, self.joint_targets, self.saturated, self.joint_saturated,
+        ]
         n = min(len(v) for v in series)
         for v in series:
             del v[n:]

@@ -51,7 +51,7 @@ def _source_digest() -> str:
 
 @lru_cache(maxsize=8)
 def continuous_library(spec: AerialManipulatorSpec, filtered: bool) -> native.NativeLibrary:
-    """The compiled (rhs, jac) kernels of the continuous loop (cached on disk and here)."""
+    """The compiled (rhs, jac, mass) kernels of the continuous loop (cached on disk, here)."""
 
     def build() -> tuple[list[Any], Any]:
         return list(symbolic.continuous_functions(spec, filtered)), None
@@ -62,7 +62,7 @@ def continuous_library(spec: AerialManipulatorSpec, filtered: bool) -> native.Na
 
 @lru_cache(maxsize=8)
 def sampled_library(spec: AerialManipulatorSpec) -> native.NativeLibrary:
-    """The compiled (control, plant RK4 step) kernels of the sampled loop."""
+    """The compiled (control, plant RK4 step, mass) kernels of the sampled loop."""
 
     def build() -> tuple[list[Any], Any]:
         control, step, mass = symbolic.sampled_functions(spec)
@@ -74,7 +74,8 @@ def sampled_library(spec: AerialManipulatorSpec) -> native.NativeLibrary:
 
 @dataclass
 class Pairs:
-    """Agent pairs (i < j) within the search radius, with squared distances d²."""
+    """Agent pairs (i < j) with squared distances d²: those within the search radius, or
+    (``complete``, small teams) every pair."""
 
     i: np.ndarray
     j: np.ndarray
@@ -384,7 +385,7 @@ class FastTeam:
 
     def _jacobian_structure(self) -> None:
         (rx, cx), (rw, cw) = self._jac.info.pattern_out
-        n, width, m, k, p = self.n, self.width, self.m, self.n_dof, self.p
+        n, width, m = self.n, self.width, self.m
         size = n * width
         agent = np.arange(n)[:, None]
         jx_rows = (agent * width + np.asarray(rx, dtype=np.intp)).ravel()
