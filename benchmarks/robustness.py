@@ -87,14 +87,14 @@ def _cases() -> list[tuple[str, str, str, dict[str, Any]]]:
                                                "faults.actuators.thrust_max": 20.0})
             add("actuators", "F ∈ [0, 10] N", {"faults.actuators.thrust_min": 0.0,
                                                "faults.actuators.thrust_max": 10.0})
-            add("actuators", "|τ_α| ≤ 1 N·m", {"faults.actuators.joint_torque_limit": 1.0})
+            add("actuators", "joints ±1 N·m", {"faults.actuators.joint_torque_limit": 1.0})
         else:
             add("actuators", "F ∈ [0, 8] N", {"faults.actuators.thrust_min": 0.0,
                                               "faults.actuators.thrust_max": 8.0})
             add("actuators", "F ∈ [0, 6] N", {"faults.actuators.thrust_min": 0.0,
                                               "faults.actuators.thrust_max": 6.0})
-            add("actuators", "|τ_α| ≤ 2 N·m", {"faults.actuators.joint_torque_limit": 2.0})
-            add("actuators", "|τ_α| ≤ 0.5 N·m", {"faults.actuators.joint_torque_limit": 0.5})
+            add("actuators", "joints ±2 N·m", {"faults.actuators.joint_torque_limit": 2.0})
+            add("actuators", "joints ±0.5 N·m", {"faults.actuators.joint_torque_limit": 0.5})
     return out
 
 
@@ -135,6 +135,7 @@ def run_case(case: tuple[str, str, str, dict[str, Any]], duration: float | None)
         "collisions": s["collisions"], "saturated_fraction": s["saturated_fraction"],
         "joint_saturated_fraction": s["joint_saturated_fraction"],
         "max_tilt_deg": s["max_tilt_deg"], "centroid_drift": drift,
+        "joint_error_final": s["joint_error_final"],
         "events": [f"{e['kind']} at {e['time']:.2f} s" for e in s["events"]],
         "fault_summary": s["faults"],
     }
@@ -154,8 +155,8 @@ def table(rows: list[dict]) -> str:
         lines += [
             f"### {ex} (formation tolerance {tol:g} m)", "",
             "| fault | strength | status | formation | e_final (m) | min d (m) vs r "
-            "| collisions | rotor sat. | joint sat. | drift (m) | wall (s) |",
-            "|---|---|---|---|---|---|---|---|---|---|---|",
+            "| collisions | rotor sat. | joint sat. | α err (rad) | drift (m) | wall (s) |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|",
         ]
         for r in sub:
             ft = r["formation_time"]
@@ -169,6 +170,7 @@ def table(rows: list[dict]) -> str:
                 f"{_fmt(r['formation_error_final'])} | {dist} | {r['collisions']} | "
                 f"{_fmt(r['saturated_fraction'], '.1%')} | "
                 f"{_fmt(r['joint_saturated_fraction'], '.1%')} | "
+                f"{_fmt(r['joint_error_final'], '.2g')} | "
                 f"{_fmt(r['centroid_drift'], '.3g')} | {r['wall_time']:.0f} |"
             )
         lines.append("")

@@ -1,4 +1,7 @@
-"""Command line: ``quadmanip run | scenarios | check`` (thin: parse, call, print)."""
+"""Simulate and control teams of aerial manipulators.
+
+Start with `quadmanip scenarios` and `quadmanip run example1`.
+"""
 
 from __future__ import annotations
 

@@ -84,6 +84,13 @@ def test_edge_loss_changes_the_trajectory_only_after_it_happens() -> None:
     entry = active(lost, "edge_loss")
     assert entry["applied"] and "position edge (1, 2) lost" in entry["what"]
     assert faults_of(base) == {"active": []}
+    from quadmanip.sim.build import build_team
+
+    scenario = load_scenario(BASE, overrides={**CROSS, "faults.edge_loss": [
+        {"edge": [1, 2], "time": 1.0, "graphs": "position"}]})
+    model = build_team(scenario)[0].faults
+    assert model.adjacency_at(0.5)[1, 2] > 0 and model.adjacency_at(1.0)[1, 2] == 0
+    assert model.adjacency_at(2.0, "velocity")[1, 2] > 0
 
 
 def test_message_delay_changes_the_consensus() -> None:

@@ -451,7 +451,8 @@ class FaultModel:
         self.log.clear()
         self._phase = None
         if self.messages_active:
-            window = self.delay + MAX_STALE_SLOTS / self.message_rate + 1.0
+            stale = MAX_STALE_SLOTS / self.message_rate if self.config.drop_probability else 0.0
+            window = self.delay + stale + 1.0  # how far back a message can reach
             self._history = History(t, x, window)
         self.advance(t, x)
 
@@ -515,6 +516,19 @@ class FaultModel:
         )
         self._phases[key] = phase
         return phase
+
+    def adjacency_at(self, t: float, graph: str = "position") -> np.ndarray:
+        """The adjacency in force at time t (``graph`` "position" or "velocity"): the
+        scenario's, less the edges lost and the links of the agents failed by then."""
+        a = np.array(self.graph_a if graph == "position" else self.graph_b)
+        for loss in self.config.edge_loss:
+            if loss.time <= t + _EPS and loss.graphs in ("both", graph):
+                i, j = loss.edge
+                a[i, j] = a[j, i] = 0.0
+        for failure in self.config.agent_failure:
+            if failure.time <= t + _EPS:
+                a[failure.agent, :] = a[:, failure.agent] = 0.0
+        return a
 
     def _without(self, adjacency: np.ndarray, graph: str) -> np.ndarray:
         edges = [(i, j) for g, i, j in self._lost if g == graph and adjacency[i, j] > 0.0]
