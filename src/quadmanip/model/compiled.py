@@ -36,6 +36,22 @@ def _compiler() -> str | None:
     return None
 
 
+def generate_c(functions: list[ca.Function], name: str) -> str:
+    """The C source CasADi's code generator writes for ``functions`` (no header)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        src_name = f"{name}.c"
+        gen = ca.CodeGenerator(src_name, {"with_header": False})
+        for fun in functions:
+            gen.add(fun)
+        cwd = os.getcwd()
+        try:
+            os.chdir(tmp)
+            gen.generate()
+        finally:
+            os.chdir(cwd)
+        return Path(tmp, src_name).read_text()
+
+
 def compile_function(fun: ca.Function) -> ca.Function:
     """A native-code twin of ``fun`` (same name, inputs and outputs), or ``fun`` itself."""
     cc = _compiler()
@@ -43,14 +59,7 @@ def compile_function(fun: ca.Function) -> ca.Function:
         return fun
     with tempfile.TemporaryDirectory() as tmp:
         src_name = f"{fun.name()}.c"
-        gen = ca.CodeGenerator(src_name, {"with_header": False})
-        gen.add(fun)
-        cwd = os.getcwd()
-        try:
-            os.chdir(tmp)
-            gen.generate()
-        finally:
-            os.chdir(cwd)
+        Path(tmp, src_name).write_text(generate_c([fun], fun.name()))
         source = Path(tmp, src_name).read_bytes()
         digest = hashlib.sha256(source + " ".join(CFLAGS).encode()).hexdigest()[:20]
         target = cache_dir() / f"{fun.name()}_{digest}.so"

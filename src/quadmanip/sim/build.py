@@ -150,32 +150,38 @@ def build_team(scenario: Scenario) -> tuple[Team, np.ndarray, np.ndarray, Graph]
     return team, x0, offsets, graph_a
 
 
-def fastest_loop_rate(team: Team) -> float:
-    """The largest closed-loop rate (1/s) of the attitude and arm loops at hover.
+def loop_rate(mass: np.ndarray, gains: Gains) -> float:
+    """The largest closed-loop rate (1/s) of the attitude and arm loops, M at hover.
 
     From the sliding dynamics M ṡ = −K s (Theorems 4.3-4.4) and the reference Λ: a
     zero-order hold at period T is unstable once T·rate > 2 and inaccurate well before.
     """
-    g = team.controller.gains
-    q = np.zeros(team.n_dof)
-    mass = team.robot.mass_matrix(q)
-    rates = [float(np.max(g.lambda_phi))]
-    att = np.linalg.eigvals(np.linalg.solve(mass[3:6, 3:6], np.diag(g.k_phi)))
+    rates = [float(np.max(gains.lambda_phi))]
+    att = np.linalg.eigvals(np.linalg.solve(mass[3:6, 3:6], np.diag(gains.k_phi)))
     rates.append(float(np.max(att.real)))
-    if team.robot.n_joints:
-        arm = np.linalg.eigvals(np.linalg.solve(mass[6:, 6:], np.diag(g.k_alpha1)))
-        rates += [float(np.max(arm.real)), float(np.max(g.lambda_alpha))]
+    if mass.shape[0] > 6:
+        arm = np.linalg.eigvals(np.linalg.solve(mass[6:, 6:], np.diag(gains.k_alpha1)))
+        rates += [float(np.max(arm.real)), float(np.max(gains.lambda_alpha))]
     return max(rates)
 
 
-def check_control_rate(team: Team, rate: float) -> None:
-    """Warn when a sampled controller at ``rate`` Hz is too slow for the gains."""
-    fastest = fastest_loop_rate(team)
+def fastest_loop_rate(team: Team) -> float:
+    """:func:`loop_rate` of a team's robot and gains."""
+    return loop_rate(team.robot.mass_matrix(np.zeros(team.n_dof)), team.controller.gains)
+
+
+def warn_if_rate_too_slow(fastest: float, rate: float) -> None:
+    """Warn when a sampled controller at ``rate`` Hz is too slow for a loop at ``fastest``."""
     if fastest / rate > 0.5:
         warnings.warn(
             f"control.rate = {rate:g} Hz is too slow for these gains: the fastest loop runs at "
             f"{fastest:.4g} 1/s, so T*rate = {fastest / rate:.3g} (a zero-order hold is "
             f"unstable above 2); use at least {4 * fastest:.4g} Hz or softer gains",
             SampledRateWarning,
-            stacklevel=3,
+            stacklevel=4,
         )
+
+
+def check_control_rate(team: Team, rate: float) -> None:
+    """Warn when a sampled controller at ``rate`` Hz is too slow for the gains."""
+    warn_if_rate_too_slow(fastest_loop_rate(team), rate)

@@ -2,15 +2,19 @@
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 import scipy.sparse as sp
 
 from quadmanip.control.references import JointReference, SoftStart
 from quadmanip.control.scheme import Gains
 from quadmanip.scenario.schema import Scenario
-from quadmanip.sim.build import SampledRateWarning, initial_conditions, per_joint, robot_spec
+from quadmanip.sim.build import (
+    initial_conditions,
+    loop_rate,
+    per_joint,
+    robot_spec,
+    warn_if_rate_too_slow,
+)
 from quadmanip.sim.fast.graphs import sparse_adjacency
 from quadmanip.sim.fast.team import FastTeam
 
@@ -84,25 +88,9 @@ def build_fast_team(scenario: Scenario) -> tuple[FastTeam, np.ndarray, np.ndarra
 
 def fastest_loop_rate_fast(team: FastTeam) -> float:
     """quadmanip.sim.build.fastest_loop_rate for a FastTeam (same formula, M at hover)."""
-    g = team.gains
-    mass = team.mass_matrix(np.zeros(team.n_dof))
-    rates = [float(np.max(g.lambda_phi))]
-    att = np.linalg.eigvals(np.linalg.solve(mass[3:6, 3:6], np.diag(g.k_phi)))
-    rates.append(float(np.max(att.real)))
-    if team.p:
-        arm = np.linalg.eigvals(np.linalg.solve(mass[6:, 6:], np.diag(g.k_alpha1)))
-        rates += [float(np.max(arm.real)), float(np.max(g.lambda_alpha))]
-    return max(rates)
+    return loop_rate(team.mass_matrix(np.zeros(team.n_dof)), team.gains)
 
 
 def check_control_rate_fast(team: FastTeam, rate: float) -> None:
     """quadmanip.sim.build.check_control_rate for a FastTeam (the same warning)."""
-    fastest = fastest_loop_rate_fast(team)
-    if fastest / rate > 0.5:
-        warnings.warn(
-            f"control.rate = {rate:g} Hz is too slow for these gains: the fastest loop runs at "
-            f"{fastest:.4g} 1/s, so T*rate = {fastest / rate:.3g} (a zero-order hold is "
-            f"unstable above 2); use at least {4 * fastest:.4g} Hz or softer gains",
-            SampledRateWarning,
-            stacklevel=3,
-        )
+    warn_if_rate_too_slow(fastest_loop_rate_fast(team), rate)

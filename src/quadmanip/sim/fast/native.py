@@ -27,7 +27,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from quadmanip.model.compiled import _compiler, cache_dir
+from quadmanip.model.compiled import _compiler, cache_dir, generate_c
 
 CFLAGS = ("-O2", "-fPIC", "-shared", "-fno-math-errno")
 #: Tuned for the machine that compiles (FMA, AVX): the plant's RK4 step runs 1.7x faster
@@ -147,16 +147,7 @@ def _compile(functions: Sequence[ca.Function], rk4: ca.Function | None, target: 
     tag = target.stem
     with tempfile.TemporaryDirectory() as tmp:
         src_name = f"{tag}.c"
-        gen = ca.CodeGenerator(src_name, {"with_header": False})
-        for fun in functions:
-            gen.add(fun)
-        cwd = os.getcwd()
-        try:
-            os.chdir(tmp)
-            gen.generate()
-        finally:
-            os.chdir(cwd)
-        source = Path(tmp, src_name).read_text()
+        source = generate_c(list(functions), tag)
         # The generated file ends its extern "C" block; our wrappers go after it.
         source += "\n".join(_wrapper(f) for f in functions)
         if rk4 is not None:
