@@ -82,20 +82,14 @@ def per_joint(values: list[float], n_joints: int, default: float) -> np.ndarray:
     return np.full(n_joints, default)
 
 
-def build_team(scenario: Scenario) -> tuple[Team, np.ndarray, np.ndarray, Graph]:
-    """The team, its initial state (n, width), the offsets δ and the position graph A."""
-    spec = robot_spec(scenario)
-    robot = robot_for(spec)
-    p = spec.n_joints
-    q0, qd0 = initial_conditions(scenario, p)
-    positions = q0[:, 0:3]
-    graph_a = graph_from(scenario.graph, positions)
-    graph_b = graph_from(scenario.velocity_graph_or_default, positions)
+def team_parameters(scenario: Scenario, n_joints: int) -> tuple[np.ndarray, np.ndarray, Gains]:
+    """Offsets δ (n, 3), final joint targets α_d (n, p) and the gains, as arrays."""
+    p = n_joints
     offsets = np.array([a.offset for a in scenario.agents], dtype=float)
     targets = np.array(
         [a.joint_target if a.joint_target is not None else [0.0] * p for a in scenario.agents],
         dtype=float,
-    )
+    ).reshape(len(scenario.agents), p)
     g = scenario.gains
     gains = Gains(
         k_p=np.array(g.k_p),
@@ -105,6 +99,19 @@ def build_team(scenario: Scenario) -> tuple[Team, np.ndarray, np.ndarray, Graph]
         k_alpha2=per_joint(g.k_alpha2, p, 2.0),
         lambda_alpha=per_joint(g.lambda_alpha, p, 10.0),
     )
+    return offsets, targets, gains
+
+
+def build_team(scenario: Scenario) -> tuple[Team, np.ndarray, np.ndarray, Graph]:
+    """The team, its initial state (n, width), the offsets δ and the position graph A."""
+    spec = robot_spec(scenario)
+    robot = robot_for(spec)
+    p = spec.n_joints
+    q0, qd0 = initial_conditions(scenario, p)
+    positions = q0[:, 0:3]
+    graph_a = graph_from(scenario.graph, positions)
+    graph_b = graph_from(scenario.velocity_graph_or_default, positions)
+    offsets, targets, gains = team_parameters(scenario, p)
     av = scenario.avoidance
     avoidance = make_apf(av.detection_radius, av.safe_distance) if av.enabled else None
     jr = scenario.joint_reference

@@ -6,13 +6,12 @@ import numpy as np
 import scipy.sparse as sp
 
 from quadmanip.control.references import JointReference, SoftStart
-from quadmanip.control.scheme import Gains
 from quadmanip.scenario.schema import Scenario
 from quadmanip.sim.build import (
     initial_conditions,
     loop_rate,
-    per_joint,
     robot_spec,
+    team_parameters,
     warn_if_rate_too_slow,
 )
 from quadmanip.sim.fast.graphs import sparse_adjacency
@@ -41,20 +40,7 @@ def build_fast_team(scenario: Scenario) -> tuple[FastTeam, np.ndarray, np.ndarra
     positions = q0[:, 0:3]
     adj_a = sparse_adjacency(scenario.graph, positions)
     adj_b = sparse_adjacency(scenario.velocity_graph_or_default, positions)
-    offsets = np.array([a.offset for a in scenario.agents], dtype=float)
-    targets = np.array(
-        [a.joint_target if a.joint_target is not None else [0.0] * p for a in scenario.agents],
-        dtype=float,
-    ).reshape(len(scenario.agents), p)
-    g = scenario.gains
-    gains = Gains(
-        k_p=np.array(g.k_p),
-        k_phi=np.array(g.k_phi),
-        lambda_phi=np.array(g.lambda_phi),
-        k_alpha1=per_joint(g.k_alpha1, p, 5.0),
-        k_alpha2=per_joint(g.k_alpha2, p, 2.0),
-        lambda_alpha=per_joint(g.lambda_alpha, p, 10.0),
-    )
+    offsets, targets, gains = team_parameters(scenario, p)
     av = scenario.avoidance
     ctl = scenario.control
     jr = scenario.joint_reference
