@@ -43,6 +43,27 @@ def sliding_reference(
     return ref_rate, ref_acc, rate - ref_rate
 
 
+def sliding_torque(
+    *,
+    coupling: np.ndarray,
+    gravity: np.ndarray,
+    inertia: np.ndarray,
+    coriolis: np.ndarray,
+    ref_rate: np.ndarray,
+    ref_acc: np.ndarray,
+    sliding: np.ndarray,
+    gain: np.ndarray,
+) -> np.ndarray:
+    """coupling + G + M ẍ_r + C ẋ_r − K s: the sliding law shared by (64)/(77) and (72)/(78)."""
+    return (
+        coupling
+        + gravity
+        + np.einsum("nij,nj->ni", inertia, ref_acc)
+        + np.einsum("nij,nj->ni", coriolis, ref_rate)
+        - gain * sliding
+    )
+
+
 def attitude_torque(
     *,
     coupling: np.ndarray,
@@ -58,10 +79,7 @@ def attitude_torque(
 
     u_τ = coupling + G2 + M22 φ̈_r + C22 φ̇_r − K_φ s_φ, coupling = C21 ṗ + C23 α̇ [+ M21 p̈ + M23 α̈].
     """
-    return (
-        coupling
-        + gravity
-        + np.einsum("nij,nj->ni", inertia, ref_acc)
-        + np.einsum("nij,nj->ni", coriolis, ref_rate)
-        - k_phi * sliding
+    return sliding_torque(
+        coupling=coupling, gravity=gravity, inertia=inertia, coriolis=coriolis,
+        ref_rate=ref_rate, ref_acc=ref_acc, sliding=sliding, gain=k_phi,
     )

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from quadmanip.control.attitude import sliding_torque
+
 
 def arm_torque(
     *,
@@ -30,14 +32,11 @@ def arm_torque(
     ``neighbours`` is the 0/1 adjacency of the arm graph, so ``neighbours @ s`` is
     Σ_{j ∈ N(i)} s_α,j.
     """
-    return (
-        coupling
-        + gravity
-        + np.einsum("nij,nj->ni", inertia, ref_acc)
-        + np.einsum("nij,nj->ni", coriolis, ref_rate)
-        - k1 * sliding
-        + k2 * (neighbours @ sliding)
+    own = sliding_torque(
+        coupling=coupling, gravity=gravity, inertia=inertia, coriolis=coriolis,
+        ref_rate=ref_rate, ref_acc=ref_acc, sliding=sliding, gain=k1,
     )
+    return own + k2 * (neighbours @ sliding)
 
 
 def coupling_condition(k1: np.ndarray, k2: np.ndarray, neighbours: np.ndarray) -> np.ndarray:
