@@ -102,7 +102,7 @@ def run_case(case: tuple[str, str, str, dict[str, Any]], duration: float | None)
     """One run: the table's numbers (in a worker process)."""
     import numpy as np
 
-    from quadmanip.analysis.metrics import settling_time
+    from quadmanip.analysis.metrics import settling_time, summarize
     from quadmanip.scenario import load_scenario
     from quadmanip.sim import simulate
     from quadmanip.sim.faults import _surviving_formation
@@ -118,7 +118,7 @@ def run_case(case: tuple[str, str, str, dict[str, Any]], duration: float | None)
         start = time.perf_counter()
         result = simulate(scenario)
     wall = time.perf_counter() - start
-    s = result.summary()
+    s = summarize(result)
     failed = {f["agent"] for f in s["faults"].get("active", [])
               if f["type"] == "agent_failure" and f.get("applied")}
     err, _ = _surviving_formation(result, failed)

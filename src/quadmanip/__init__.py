@@ -5,12 +5,12 @@ multiple quadrotor-manipulator systems" (Sec. 3 model, Sec. 4 control, Sec. 5 ex
 """
 
 from quadmanip.errors import QuadmanipInputError
-from quadmanip.io.results import load_run, write_run
+from quadmanip.io.results import load_run
 from quadmanip.model import AerialManipulator, AerialManipulatorSpec
+from quadmanip.runfolder import write_run
 from quadmanip.scenario import Scenario, load_scenario
 from quadmanip.sim import Result, simulate
-
-__version__ = "0.1.0"
+from quadmanip.version import __version__
 
 __all__ = [
     "AerialManipulator",

@@ -7,10 +7,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import signal
 import sys
 import tomllib
 import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -27,6 +30,8 @@ class _Parser(argparse.ArgumentParser):
 
 def _parse_overrides(items: list[str]) -> dict[str, Any]:
     """``--set graph.weight=1.0`` → {"graph.weight": 1.0} (values are TOML literals)."""
+    from quadmanip.scenario.limits import loads as toml_loads
+
     out: dict[str, Any] = {}
     for item in items:
         key, sep, value = item.partition("=")
@@ -35,7 +40,8 @@ def _parse_overrides(items: list[str]) -> dict[str, Any]:
                 f"--set {item!r}: expected FIELD=VALUE, e.g. --set graph.weight=0.5"
             )
         try:
-            out[key.strip()] = tomllib.loads(f"v = {value.strip()}")["v"]
+            out[key.strip()] = toml_loads(f"v = {value.strip()}", f"--set {key.strip()}",
+                                          lines=False)["v"]  # refuses too-deep nesting
         except tomllib.TOMLDecodeError:
             out[key.strip()] = value.strip()  # a bare word is a string
     return out
@@ -59,24 +65,127 @@ def _load(args: argparse.Namespace) -> Any:
     )
 
 
-def _progress_bar(total: float, enabled: bool) -> tuple[Any, Any]:
+#: Simulated time is counted in whole milliseconds, so the count never passes the total
+#: by round-off (which made tqdm warn "clamping frac" and show a negative ETA).
+_TICKS_PER_SECOND = 1000
+
+
+def _progress_bar(total: float, enabled: bool, file: Any = None) -> tuple[Any, Any]:
+    """A bar in simulated seconds, and the ``progress(t)`` callback that moves it.
+
+    It counts from the first step (not from the kernels' compile), never passes the total,
+    and always reads ``[elapsed<remaining, N× real time]``: simulated seconds per second
+    of wall clock, "?" until known.
+    """
     from tqdm import tqdm
 
-    bar = tqdm(
-        total=round(total, 3),
-        unit="s sim",
+    class SimBar(tqdm):  # type: ignore[type-arg]
+        @property
+        def format_dict(self) -> dict[str, Any]:
+            d = super().format_dict
+            rate = d["rate"]
+            if rate is None and d["elapsed"] and d["n"]:
+                rate = (d["n"] - d["initial"]) / d["elapsed"]
+            d["sim"] = d["n"] / _TICKS_PER_SECOND
+            d["sim_total"] = (d["total"] or 0) / _TICKS_PER_SECOND
+            d["speed"] = f"{rate / _TICKS_PER_SECOND:.3g}" if rate else "?"
+            return d
+
+    ticks = max(1, round(total * _TICKS_PER_SECOND))
+    bar = SimBar(
+        total=ticks,
         disable=not enabled,
         dynamic_ncols=True,
-        bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} s sim [{elapsed}<{remaining}, {rate_fmt}]",
+        file=file,
+        bar_format="{l_bar}{bar}| {sim:.2f}/{sim_total:.2f} s sim "
+        "[{elapsed}<{remaining}, {speed}× real time]",
     )
-    state = {"t": 0.0}
+    step = max(1, ticks // 100)
+    state = {"started": False}
 
     def update(t: float) -> None:
-        if t - state["t"] >= 0.01 * total or t >= total:
-            bar.update(round(t - state["t"], 3))
-            state["t"] = t
+        if bar.disable:
+            return
+        target = min(max(round(t * _TICKS_PER_SECOND), 0), ticks)
+        if not state["started"]:  # the clock starts with the first step, not the compile
+            state["started"] = True
+            bar.reset(total=ticks)
+            bar.n = bar.last_print_n = bar.initial = target
+            bar.refresh()
+        elif target - bar.n >= step or (target == ticks and bar.n < ticks):
+            bar.update(target - bar.n)
 
     return bar, update
+
+
+class _BarLogHandler(logging.Handler):
+    """Log lines on stderr, above the progress bar (tqdm.write clears and redraws it)."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        from tqdm import tqdm
+
+        try:
+            tqdm.write(f"quadmanip: {self.format(record)}", file=sys.stderr)
+        except Exception:  # a log line must never break the run
+            self.handleError(record)
+
+
+@contextmanager
+def _show_compiles() -> Iterator[None]:
+    """Show the library's "compiling kernels …" line (``quadmanip.kernels``, INFO)."""
+    from quadmanip.model.compiled import logger
+
+    handler = _BarLogHandler()
+    level, propagate = logger.level, logger.propagate
+    logger.addHandler(handler)
+    logger.setLevel(logging.INFO)
+    logger.propagate = False  # shown here, not again by a handler on the root logger
+    try:
+        yield
+    finally:
+        logger.removeHandler(handler)
+        logger.setLevel(level)
+        logger.propagate = propagate
+
+
+def _agents_text(agents: tuple[int, ...], limit: int = 6) -> str:
+    if not agents:
+        return ""
+    shown = ", ".join(str(a) for a in agents[:limit])
+    more = f", … ({len(agents)} in all)" if len(agents) > limit else ""
+    return f"— agent{'s' if len(agents) > 1 else ''} {shown}{more} "
+
+
+def _event_detail(result: Any, event: Any) -> str:
+    """What the logged state shows at the event: the tilt of a flip, a collision's distance."""
+    import numpy as np
+
+    try:
+        if not len(result.time) or abs(float(result.time[-1]) - event.time) > 1e-6:
+            return event.message
+        if event.kind == "flipped" and event.agents:
+            tilt = np.rad2deg(np.asarray(result.q[-1])[list(event.agents), 3:5])
+            parts = []
+            for angles in tilt[:3]:
+                axis = int(np.argmax(np.abs(angles)))
+                parts.append(f"{('roll', 'pitch')[axis]} {angles[axis]:.1f}°")
+            return f"{', '.join(parts)} ({event.message})"
+        if event.kind == "collision" and len(event.agents) == 2:
+            p = np.asarray(result.q[-1])[list(event.agents), 0:3]
+            d = float(np.linalg.norm(p[0] - p[1]))
+            return f"distance {d:.4f} m <= r = {result.safe_distance:g} m"
+    except Exception:  # the words are a courtesy: never let them fail a finished run
+        return event.message
+    return event.message
+
+
+def _event_lines(result: Any) -> list[str]:
+    """One line per event that stopped the run (not errors: those get their own line)."""
+    return [
+        f"event: {e.kind} {_agents_text(tuple(e.agents))}at t = {e.time:.4g} s: "
+        f"{_event_detail(result, e)}"
+        for e in result.events if e.kind != "error"
+    ]
 
 
 def _raise_interrupt(signum: int, frame: Any) -> None:
@@ -102,26 +211,32 @@ class _DeferSignals:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from quadmanip.io.results import check_out_dir, write_run
+    from quadmanip.io.results import TRAJECTORIES_NAME, check_out_dir
+    from quadmanip.runfolder import FIGURES_MAX_AGENTS, write_run
     from quadmanip.sim import simulate
 
     scenario = _load(args)
     out = Path(args.out) if args.out else Path("results") / scenario.name
-    check_out_dir(out, overwrite=args.overwrite)
+    check_out_dir(out, overwrite=args.overwrite, create=True)  # writable, before simulating
     bar, update = _progress_bar(scenario.duration, not args.quiet)
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)
     from quadmanip.io.stream import stream_for
 
     sink = stream_for(scenario, out)  # output.stream: samples go to the file as they come
     try:
-        result = simulate(scenario, progress=update, sink=sink)
+        with _show_compiles():
+            result = simulate(scenario, progress=update, sink=sink)
     finally:
         signal.signal(signal.SIGTERM, previous)
         bar.close()
+    notes = _event_lines(result)  # before writing: a streamed run's samples move then
+    figures = scenario.output.figures and not args.no_figures
+    if figures and result.n_agents > FIGURES_MAX_AGENTS:
+        figures = False
+        notes.insert(0, f"figures: skipped for {result.n_agents} agents (more than "
+                        f"{FIGURES_MAX_AGENTS}); the data is in {out / TRAJECTORIES_NAME}")
     with _DeferSignals() as deferred:  # a second Ctrl-C must not cut the writing short
-        files = write_run(
-            result, out, overwrite=True, figures=scenario.output.figures and not args.no_figures
-        )
+        files = write_run(result, out, overwrite=True, figures=figures)
     if deferred.received is not None and result.status != "interrupted":
         print("quadmanip: interrupted while writing; the results are complete", file=sys.stderr)
         return EXIT_INTERRUPTED
@@ -154,6 +269,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         if isinstance(value, float):
             value = f"{value:.6g}"
         print(f"  {key:24s} {value}")
+    for line in notes:
+        print(line)
     if result.status == "interrupted":
         return EXIT_INTERRUPTED
     return 0 if result.status == "completed" else 1
@@ -225,7 +342,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _version() -> str:
-    from quadmanip import __version__
+    from quadmanip.version import __version__
 
     return f"quadmanip {__version__}"
 

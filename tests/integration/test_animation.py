@@ -35,7 +35,7 @@ CHROMIUM_ARGS = [
 
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    from quadmanip.io.results import write_run
+    from quadmanip.runfolder import write_run
     from quadmanip.scenario import load_scenario
     from quadmanip.sim import simulate
 
@@ -130,6 +130,51 @@ def test_gif_frame_count_size_and_motion(run_dir: Path, tmp_path: Path) -> None:
     assert np.abs(frames[0].astype(int) - frames[-1].astype(int)).max() > 0  # they moved
 
 
+def gif_delays(path: Path) -> list[int]:
+    from PIL import Image
+
+    with Image.open(path) as im:
+        delays = []
+        for k in range(im.n_frames):
+            im.seek(k)
+            delays.append(im.info["duration"])
+    return delays
+
+
+def test_gif_plays_as_long_as_the_run(run_dir: Path, tmp_path: Path) -> None:
+    # 30 fps would need 33.3 ms frames, which a gif cannot store: it gets 25 fps (40 ms).
+    with pytest.warns(UserWarning, match="--fps 30: a gif frame lasts whole hundredths"):
+        out = animation.render_video(
+            run_dir, tmp_path / "a.gif", fps=30, size="160x128", progress=False
+        )
+    delays = gif_delays(out)
+    assert set(delays) == {40}
+    assert abs(sum(delays) - 1000 * DURATION) <= 40  # the run's length, within one frame
+    speed = 4.0
+    fast = animation.render_video(
+        run_dir, tmp_path / "fast.gif", speed=speed, size="160x128", progress=False
+    )
+    delays = gif_delays(fast)
+    assert len(delays) == int(DURATION * animation.GIF_FPS / speed) + 1
+    assert abs(sum(delays) - 1000 * DURATION / speed) <= 40
+
+
+def test_gif_max_mb_drops_frames_and_keeps_the_clock(run_dir: Path, tmp_path: Path) -> None:
+    full = animation.render_video(
+        run_dir, tmp_path / "full.gif", size="320x240", max_mb=0, progress=False
+    )
+    size = full.stat().st_size
+    bound = size / 3
+    with pytest.warns(UserWarning, match="kept 1 frame in"):
+        small = animation.render_video(
+            run_dir, tmp_path / "small.gif", size="320x240", max_mb=bound / 1e6, progress=False
+        )
+    assert small.stat().st_size <= bound
+    delays = gif_delays(small)
+    assert len(delays) < len(gif_delays(full))
+    assert abs(sum(delays) - 1000 * DURATION) <= max(delays)  # within one (longer) frame
+
+
 def test_render_frame_png(run_dir: Path, tmp_path: Path) -> None:
     from PIL import Image
 
@@ -176,7 +221,8 @@ def test_html_needs_no_network_and_names_agents(run_dir: Path, tmp_path: Path) -
 
 @pytest.mark.skipif(
     not Path(CHROMIUM).exists(),
-    reason=f"{CHROMIUM} missing (apt-get install chromium; `make test` does)",
+    reason=f"{CHROMIUM} missing: install Debian's package 'chromium' "
+    "(apt-get install chromium; `make test` does so as root, saying so first)",
 )
 def test_html_in_headless_chromium(run_dir: Path, tmp_path: Path) -> None:
     pytest.importorskip("playwright.sync_api", reason="playwright not installed")
@@ -300,6 +346,9 @@ def test_cli_animate_and_run_animate(
         (["--fps", "-3"], "--fps"),
         (["--out", "x.gif", "--format", "mp4"], "--out"),
         (["--size", "big"], "--size"),
+        (["--max-mb", "-1", "--format", "gif"], "--max-mb"),
+        (["--max-mb", "5"], "--max-mb"),  # an mp4 is not size-bounded
+        (["--max-mb", "5", "--format", "html"], "--max-mb"),
     ],
 )
 def test_bad_options_name_the_option(

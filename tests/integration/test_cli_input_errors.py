@@ -44,6 +44,24 @@ CASES = {
         GOOD.replace("[avoidance]", '[graph]\ntopology = "path"\n[avoidance]')
         + "[faults]\nedge_loss = [{edge = [0, 0]}]\n", "faults.edge_loss",
     ),
+    # issue 10: what run used to refuse only after check had passed it, and worse
+    "deep nesting": (GOOD + "x = " + "[" * 400 + "]" * 400 + "\n", "nested more than"),
+    "deep tables": (GOOD + "[" + ".".join(["t"] * 400) + "]\n", "nested more than"),
+    "absurd weight": (GOOD + "[graph]\nweight = 1e308\n", "graph.weight"),
+    "absurd radius": (GOOD.replace("detection_radius = 3.0", "detection_radius = 1e308"),
+                      "avoidance.detection_radius"),
+    "absurd duration": (GOOD.replace("duration = 1.0", "duration = 1e308"), "duration"),
+    "absurd tolerance": (GOOD + "[solver]\nrtol = 1e308\n", "solver.rtol"),
+    "tiny sample_dt": (GOOD + "[output]\nsample_dt = 1e-300\n", "output.sample_dt"),
+    "log beyond memory": (GOOD.replace("duration = 1.0", "duration = 1e6")
+                          + "[output]\nsample_dt = 1e-6\n", "available"),
+    "inverted fault limits": (
+        GOOD + "[faults.actuators]\nthrust_min = 5.0\nthrust_max = 1.0\n",
+        "faults.actuators.thrust_min",
+    ),
+    "fast backend, full law": (
+        GOOD + '[control]\nlaw = "full"\n[solver]\nbackend = "fast"\n', "solver.backend"
+    ),
 }
 
 
@@ -63,6 +81,17 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, command, case) -> No
     assert len(errors) == 1, err
     assert needle.lower() in errors[0].lower(), errors[0]
     assert not (tmp_path / "out").exists()  # nothing written, nothing lost
+
+
+@pytest.mark.parametrize("command", ["run", "check"])
+def test_a_team_too_large_for_memory_is_refused_up_front(tmp_path, capsys, command) -> None:
+    argv = [command, "swarm", "--agents", "100000000"]
+    if command == "run":
+        argv += ["--out", str(tmp_path / "out"), "--quiet", "--no-figures"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("quadmanip: error: --agents: 100000000"), err
+    assert "available" in err[0] and not (tmp_path / "out").exists()
 
 
 def _cli(*argv: str, cwd: Path) -> subprocess.CompletedProcess:
@@ -87,3 +116,72 @@ def test_no_traceback_from_a_real_process(tmp_path) -> None:
         assert "Traceback" not in proc.stderr
         lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
         assert len(lines) == 1 and "safe_distance" in lines[0], proc.stderr
+
+
+# ----------------------------------------------------------------- issue 10: --out
+@pytest.fixture
+def no_simulation(monkeypatch):
+    """Fail the test if `run` starts simulating: its --out must be refused before."""
+    import quadmanip.sim
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("simulated although --out was bad")
+
+    monkeypatch.setattr(quadmanip.sim, "simulate", refuse)
+
+
+def _error_lines(capsys) -> list[str]:
+    err = capsys.readouterr().err.strip().splitlines()
+    return [line for line in err if line.startswith("quadmanip: error:")]
+
+
+def test_run_out_under_a_file_is_refused_before_simulating(tmp_path, capsys,
+                                                           no_simulation) -> None:
+    scenario = tmp_path / "scenario.toml"
+    scenario.write_text(GOOD)
+    blocker = tmp_path / "results"
+    blocker.write_text("not a folder")
+    for out in (blocker / "sub", blocker / "a" / "b", blocker):
+        assert main(["run", str(scenario), "--out", str(out), "--quiet"]) == 2
+        errors = _error_lines(capsys)
+        assert len(errors) == 1 and "results" in errors[0] and "--out" in errors[0], errors
+    assert blocker.read_text() == "not a folder"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["results", "scenario.toml"]
+
+
+@pytest.mark.parametrize("earlier", ["figures/fig04_trajectory.png", "trajectories.nc",
+                                     "summary.json", "animation.gif"])
+def test_run_refuses_a_folder_with_earlier_output(tmp_path, capsys, no_simulation,
+                                                  earlier) -> None:
+    scenario = tmp_path / "scenario.toml"
+    scenario.write_text(GOOD)
+    out = tmp_path / "out"
+    (out / earlier).parent.mkdir(parents=True, exist_ok=True)
+    (out / earlier).write_bytes(b"earlier result")
+    assert main(["run", str(scenario), "--out", str(out), "--quiet"]) == 2
+    errors = _error_lines(capsys)
+    assert len(errors) == 1 and "--overwrite" in errors[0], errors
+    assert (out / earlier).read_bytes() == b"earlier result"
+    with pytest.raises(AssertionError, match="simulated"):  # --overwrite gets past the check
+        main(["run", str(scenario), "--out", str(out), "--quiet", "--overwrite"])
+
+
+def test_animate_checks_its_output_before_rendering(tmp_path, capsys) -> None:
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "trajectories.nc").write_bytes(b"")  # unreadable: rendering would fail on it
+    blocker = tmp_path / "notes.txt"
+    blocker.write_text("mine")
+    for out, match in ((blocker / "a.mp4", "notes.txt is a file, so no folder"),
+                       (tmp_path / "dir.mp4", "is a folder; give --out a file name")):
+        if out.name == "dir.mp4":
+            out.mkdir()
+        assert main(["animate", str(run), "--out", str(out), "--quiet"]) == 2
+        errors = _error_lines(capsys)
+        assert len(errors) == 1 and match in errors[0], errors
+    assert blocker.read_text() == "mine"
+    # A writable --out gets as far as reading the run (which this fake one fails).
+    assert main(["animate", str(run), "--out", str(tmp_path / "ok.mp4"), "--quiet"]) == 2
+    errors = _error_lines(capsys)
+    assert len(errors) == 1 and "cannot be read" in errors[0], errors
+    assert not (tmp_path / "ok.mp4").exists()

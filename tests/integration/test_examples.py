@@ -8,6 +8,7 @@ import warnings
 import numpy as np
 import pytest
 
+from quadmanip.analysis.metrics import summarize
 from quadmanip.cli import main
 from quadmanip.scenario import load_scenario
 from quadmanip.sim import simulate
@@ -31,7 +32,7 @@ def example2_smooth():
 
 @pytest.mark.slow
 def test_example1_forms_the_square_without_collision(example1) -> None:
-    s = example1.summary()
+    s = summarize(example1)
     assert s["status"] == "completed"
     assert s["min_pair_distance"] > 2.0  # r
     assert s["formation_time"] is not None and s["formation_time"] <= 45.0
@@ -43,7 +44,7 @@ def test_example1_forms_the_square_without_collision(example1) -> None:
 
 @pytest.mark.slow
 def test_example2_assembles_with_the_predicted_residual(example2) -> None:
-    s = example2.summary()
+    s = summarize(example2)
     assert s["status"] == "completed"
     assert s["min_pair_distance"] > 0.5
     assert s["joint_error_final"] < 0.01
@@ -56,7 +57,7 @@ def test_example2_assembles_with_the_predicted_residual(example2) -> None:
 
 @pytest.mark.slow
 def test_example2_smooth_keeps_every_rotor_thrust_positive(example2_smooth) -> None:
-    s = example2_smooth.summary()
+    s = summarize(example2_smooth)
     assert s["status"] == "completed"
     assert s["rotor_thrust_min"] > 0.0
     assert s["rotor_thrust_max"] < 10.0
@@ -92,7 +93,7 @@ def test_a_collision_stops_the_run_cleanly() -> None:
     i, j = event.agents
     d = np.linalg.norm(result.positions[-1, i] - result.positions[-1, j])
     assert d == pytest.approx(0.5, abs=1e-6)  # located on the boundary d = r
-    assert result.summary()["collisions"] >= 1
+    assert summarize(result)["collisions"] >= 1
 
 
 def test_runs_are_reproducible_bit_for_bit() -> None:

@@ -153,13 +153,13 @@ def test_backend_choice() -> None:
         warnings.simplefilter("ignore")
         full = load_scenario("example1", overrides={"duration": 0.05, "control.law": "full"})
         assert simulate(full).extra["backend"] == "reference"  # not supported: falls back
-        forced = load_scenario("example1", overrides={
-            "duration": 0.05, "control.law": "full", "solver.backend": "fast"})
-        with pytest.raises(QuadmanipInputError, match="backend"):
-            simulate(forced)
+        with pytest.raises(QuadmanipInputError, match="backend"):  # refused at load or run
+            simulate(load_scenario("example1", overrides={
+                "duration": 0.05, "control.law": "full", "solver.backend": "fast"}))
+        # faults are stages of the fast path (issue 11): no fallback for them
         faults = load_scenario("example1", overrides={
             "duration": 0.05, "faults.message_delay": 0.01})
-        assert simulate(faults).extra["backend"] == "reference"
+        assert simulate(faults).extra["backend"] == "fast"
 
 
 def test_swarm_scenario_family() -> None:

@@ -1,8 +1,9 @@
 """Faults in flight and interrupted work (issue 6): every fault's effect is real.
 
 Short runs (1-4 s) of small teams of Example 2's robots (the plate makes the arm loop
-slow enough to integrate cheaply), on the reference path that carries the fault model.
-Baselines name ``solver.backend = "reference"`` so that they share the fault runs' code.
+slow enough to integrate cheaply), on the default (compiled fast) path, where faults are
+stages of the loop; tests/integration/test_fault_stages.py checks that it agrees with
+the reference path fault by fault. Baselines run on the same path as the fault runs.
 """
 
 from __future__ import annotations
@@ -21,8 +22,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from quadmanip.analysis.metrics import summarize
 from quadmanip.errors import QuadmanipInputError
-from quadmanip.io.results import load_run, load_summary, write_run
+from quadmanip.io.results import load_run, load_summary
+from quadmanip.runfolder import write_run
 from quadmanip.scenario import load_scenario
 from quadmanip.sim import simulate
 from quadmanip.sim.faults import SensingNoise, Wind, body_kinematics
@@ -64,7 +67,7 @@ def run(base: dict, duration: float, **overrides: object):
 
 
 def faults_of(result) -> dict:
-    return result.summary()["faults"]
+    return summarize(result)["faults"]
 
 
 def active(result, kind: str) -> dict:
@@ -75,7 +78,7 @@ def active(result, kind: str) -> dict:
 
 # ----------------------------------------------------------------- communication
 def test_edge_loss_changes_the_trajectory_only_after_it_happens() -> None:
-    base = run(CROSS, 2.0, **REFERENCE)
+    base = run(CROSS, 2.0)
     lost = run(CROSS, 2.0, **{"faults.edge_loss": [{"edge": [1, 2], "time": 1.0}]})
     assert lost.status == "completed"
     before = base.time < 0.9
@@ -94,7 +97,7 @@ def test_edge_loss_changes_the_trajectory_only_after_it_happens() -> None:
 
 
 def test_message_delay_changes_the_consensus() -> None:
-    base = run(CROSS, 1.5, **REFERENCE, **BDF)
+    base = run(CROSS, 1.5, **BDF)
     late = run(CROSS, 1.5, **BDF, **{"faults.message_delay": 0.3})
     assert late.status == "completed"
     assert np.abs(late.q[-1, :, :3] - base.q[-1, :, :3]).max() > 1e-3
@@ -103,7 +106,7 @@ def test_message_delay_changes_the_consensus() -> None:
 
 def test_message_drops_are_seeded_and_counted() -> None:
     sampled = {**CROSS, "control.rate": 500.0}
-    base = run(sampled, 1.5, **REFERENCE)
+    base = run(sampled, 1.5)
     drop = {"faults.drop_probability": 0.5, "faults.seed": 7}
     a = run(sampled, 1.5, **drop)
     b = run(sampled, 1.5, **drop)
@@ -121,7 +124,7 @@ def hover_run():
 
 def test_a_hovering_failed_agent_holds_and_the_others_avoid_it(hover_run) -> None:
     r = hover_run
-    assert r.status == "completed" and r.summary()["collisions"] == 0
+    assert r.status == "completed" and summarize(r)["collisions"] == 0
     assert np.abs(r.positions[:, 0] - r.positions[0, 0]).max() < 0.05  # it holds its place
     d = np.linalg.norm(r.positions[:, 1:] - r.positions[:, [0]], axis=-1)
     assert d.min() < 1.5 and d.min() > 0.5  # sensed inside R, kept outside r
@@ -177,8 +180,8 @@ def test_noise_is_a_smooth_gaussian_function_of_time() -> None:
 
 def test_a_sensing_range_below_R_lets_agents_come_closer(hover_run) -> None:
     short = run(CROSS, 3.0, **{**HOVER_0, "faults.sensing.range": 0.8})
-    d_full = hover_run.summary()["min_pair_distance"]
-    d_short = short.summary()["min_pair_distance"]
+    d_full = summarize(hover_run)["min_pair_distance"]
+    d_short = summarize(short)["min_pair_distance"]
     assert d_short < d_full - 0.05
     assert active(short, "sensing_range")["range"] == 0.8
     # a range at or beyond R changes nothing (up to round-off)
@@ -189,12 +192,12 @@ def test_a_sensing_range_below_R_lets_agents_come_closer(hover_run) -> None:
 
 # ----------------------------------------------------------------- wind
 def test_constant_wind_displaces_the_formation_downwind() -> None:
-    base = run(HOLD, 2.0, **REFERENCE)
+    base = run(HOLD, 2.0)
     windy = run(HOLD, 2.0, **{"faults.wind.velocity": [4.0, 0.0, 0.0]})
     assert np.abs(base.positions[-1] - base.positions[0]).max() < 1e-3
     shift = windy.positions[-1] - windy.positions[0]
     assert np.all(shift[:, 0] > 0.3)  # every agent blown along +x
-    assert windy.summary()["formation_error_final"] < 0.05  # uniform wind: shape kept
+    assert summarize(windy)["formation_error_final"] < 0.05  # uniform wind: shape kept
     entry = active(windy, "wind")
     assert entry["max_wind_speed"] == pytest.approx(4.0) and entry["max_drag_force"] > 1.0
 
@@ -208,7 +211,7 @@ def test_gusts_act_only_on_their_window_and_turbulence_deforms_the_formation() -
     turb = {"faults.wind.turbulence.intensity": 3.0,
             "faults.wind.turbulence.correlation_length": 2.0}
     t = run(HOLD, 2.0, **turb)
-    assert t.summary()["formation_error_final"] > 1e-3  # bodies apart see different wind
+    assert summarize(t)["formation_error_final"] > 1e-3  # bodies apart see different wind
 
 
 def test_wind_model_gust_shape_turbulence_variance_and_jacobians() -> None:
@@ -247,7 +250,7 @@ def test_actuator_limits_clip_and_count_saturation() -> None:
     moving["agents"] = [{**a, "joint_target": [1.0, 1.0]} for a in HOLD["agents"]]
     limits = {"faults.actuators.thrust_max": 5.6, "faults.actuators.joint_torque_limit": 0.5}
     r = run(moving, 1.0, **limits)
-    s = r.summary()
+    s = summarize(r)
     assert s["rotor_thrust_max"] <= 5.6 + 1e-12
     assert np.abs(r.joint_torques).max() <= 0.5 + 1e-12
     assert s["saturated_fraction"] > 0.0 and s["joint_saturated_fraction"] > 0.0
@@ -304,7 +307,8 @@ def _wait_for_progress(proc: subprocess.Popen, chunks: list[str], seconds: float
         (signal.SIGINT, ["example1"]),  # the compiled fast path
         (signal.SIGTERM, ["example1"]),
         (signal.SIGINT, ["example1", "--set", "faults.wind.velocity=[1.0, 0.0, 0.0]"]),
-        (signal.SIGTERM, ["example1", "--set", "faults.sensing.range=6.0"]),  # reference path
+        (signal.SIGTERM, ["example1", "--set", "faults.sensing.range=6.0",  # reference path
+                          "--set", "solver.backend=reference"]),
     ],
     ids=["sigint-fast", "sigterm-fast", "sigint-faults", "sigterm-faults"],
 )
@@ -345,7 +349,8 @@ def test_a_run_that_fails_midway_writes_what_it_has(tmp_path, monkeypatch) -> No
     write_run(r, tmp_path / "lib")
     assert load_summary(tmp_path / "lib")["status"] == "error"
 
-    code = cli.main(["run", "example1", "--set", "faults.sensing.range=6.0", "--duration", "1",
+    code = cli.main(["run", "example1", "--set", "faults.sensing.range=6.0",
+                     "--set", "solver.backend=reference", "--duration", "1",
                      "--out", str(tmp_path / "cli"), "--no-figures", "--quiet"])
     assert code == 1
     summary = load_summary(tmp_path / "cli")

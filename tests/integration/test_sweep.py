@@ -186,6 +186,58 @@ def test_step_and_wall_budgets_stop_a_run_as_a_row():
     assert ok["seed"] == run.seed and ok["graph.weight"] == 0.25
 
 
+def test_sweep_plot_refuses_an_unwritable_out_before_drawing(small, tmp_path):
+    _, out, _ = small
+    blocker = tmp_path / "file"
+    blocker.write_text("mine")
+    with pytest.raises(QuadmanipInputError, match="file is a file, so no folder"):
+        sweep_plot(out, x="graph.weight", metric="status", out=blocker / "x.png")
+    with pytest.raises(QuadmanipInputError, match="is a folder"):
+        sweep_plot(out, x="graph.weight", metric="status", out=tmp_path)
+    assert blocker.read_text() == "mine"
+
+
+def _refuse_cluster(*args, **kwargs):
+    raise AssertionError("a refused sweep reached the cluster")
+
+
+def test_another_sweep_cannot_replace_a_folders_table(small, tmp_path, capsys, monkeypatch):
+    import shutil
+
+    from quadmanip.cli import main
+    from quadmanip.sweep import execute
+
+    spec, original, _ = small
+    out = tmp_path / "copy"
+    shutil.copytree(original, out)
+    table = (out / TABLE_NAME).read_bytes()
+    monkeypatch.setattr(execute, "_execute", _refuse_cluster)  # nothing below runs a run
+    other = tmp_path / "other.toml"
+    other.write_text(SMALL.replace("seed = 7", "seed = 8"))
+    assert main(["sweep", str(other), "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "holds another sweep ('sweep', 8 runs)" in err, err
+    assert (out / TABLE_NAME).read_bytes() == table
+    assert json.loads((out / "sweep.json").read_text())["run_ids"] == [r.run_id for r in spec.runs]
+
+    same = tmp_path / "sweep.toml"  # the same sweep (name "sweep" from the file name) resumes
+    same.write_text(SMALL)
+    assert main(["sweep", str(same), "--out", str(out), "--quiet"]) == 0
+    assert "0 ran now, 8 already done" in capsys.readouterr().out
+    manifest = json.loads((out / "sweep.json").read_text())
+    del manifest["fingerprint"]  # a folder written before fingerprints: name + run ids decide
+    (out / "sweep.json").write_text(json.dumps(manifest))
+    assert run_sweep(spec, out, progress=False).skipped == 8
+
+    renamed = parse_sweep('name = "renamed"\n' + SMALL, label="renamed.toml")
+    with pytest.raises(QuadmanipInputError, match="holds another sweep"):
+        run_sweep(renamed, out, progress=False)
+    reused = run_sweep(renamed, out, progress=False, overwrite=True)  # same run ids: reused
+    assert (reused.ran, reused.skipped) == (0, 8)
+    assert json.loads((out / "sweep.json").read_text())["name"] == "renamed"
+    pd.testing.assert_frame_equal(read_table(out), read_table(original))
+
+
 def _cli(*args: str) -> list[str]:
     return [sys.executable, "-m", "quadmanip.cli", *args]
 

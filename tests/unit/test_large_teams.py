@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 
 from quadmanip.analysis import metrics
-from quadmanip.io.results import load_run, load_summary, to_dataset, write_run
+from quadmanip.io.results import load_run, load_summary, to_dataset
 from quadmanip.io.stream import LazySeries, TrajectoryStream
+from quadmanip.runfolder import write_run
 from quadmanip.scenario import load_scenario
 from quadmanip.sim import simulate
 from quadmanip.sim.fast import record

@@ -25,8 +25,8 @@ from quadmanip.io.results import (
     atomic_write_text,
     load_run,
     load_summary,
-    write_run,
 )
+from quadmanip.runfolder import write_run
 from quadmanip.scenario.schema import AgentConfig, AvoidanceConfig, RobotConfig, Scenario
 from quadmanip.sim.result import Event, Result
 
@@ -260,7 +260,8 @@ def test_refuses_to_overwrite_an_earlier_run(tmp_path) -> None:
     with pytest.raises(QuadmanipInputError) as info:
         write_run(other, out)
     assert str(info.value) == (
-        f"{out}: holds an earlier run; pass --overwrite to replace it or choose another --out"
+        f"{out}: holds an earlier run; pass overwrite=True (--overwrite on the command line) "
+        "to replace it, or choose another folder (--out)"
     )
     after = {p.name: (p.read_bytes(), p.stat().st_mtime_ns) for p in out.iterdir()}
     assert after == before  # nothing written, not even figures/ or a temporary file
@@ -286,14 +287,14 @@ def test_figures_are_written(tmp_path) -> None:
     paths = write_run(make_result(), out)
     names = sorted(p.name for p in (out / "figures").iterdir())
     assert names == [
-        "fig04_trajectory.png", "fig05_distances.png", "fig06_positions.png",
-        "fig07_euler.png", "fig08_joints.png", "fig09_torques.png", "fig10_thrusts.png",
+        "distances.png", "euler.png", "joints.png", "positions.png", "thrusts.png",
+        "torques.png", "trajectory.png",
     ]
     for name in names:
         data = (out / "figures" / name).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n"
         assert len(data) > 5_000, name
-    assert paths["fig04_trajectory"] == out / "figures" / "fig04_trajectory.png"
+    assert paths["trajectory"] == out / "figures" / "trajectory.png"
     assert paths["figures"] == out / "figures"
 
 
@@ -301,14 +302,17 @@ def test_component_run_adds_the_3d_snapshots(tmp_path) -> None:
     out = tmp_path / "run"
     write_run(make_result(component=True, joint_target=np.array([0.0, math.pi / 2])), out)
     figs = out / "figures"
-    for name in ("fig11_start_3d.png", "fig12_end_3d.png"):
+    for name in ("start_3d.png", "end_3d.png"):
         data = (figs / name).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 5_000
     assert len(list(figs.iterdir())) == 9
 
-    # Overwriting with a run without a component leaves no stale snapshot behind.
+    # Overwriting with a run without a component leaves no stale snapshot behind, nor
+    # the figures an earlier version wrote under the old names.
+    (figs / "fig10_thrusts.png").write_bytes(b"old")
     write_run(make_result(), out, overwrite=True)
-    assert not (figs / "fig11_start_3d.png").exists()
+    assert not (figs / "start_3d.png").exists()
+    assert not (figs / "fig10_thrusts.png").exists()
     assert len(list(figs.iterdir())) == 7
 
 

@@ -126,3 +126,119 @@ def test_max_steps_is_part_of_the_run_id_and_execution_settings_are_not():
     assert [r.run_id for r in settings.runs] == [r.run_id for r in plain.runs]
     with pytest.raises(QuadmanipInputError, match="execution.run_timeout"):
         parse(text + "[execution]\nrun_timeout = 0\n")
+
+
+# ----------------------------------------------------------------- issue 10: hostile files
+@pytest.mark.parametrize("char", ["\r", "\n", "\x1b", "\t", "\x85", "\u2028", "\x00"])
+@pytest.mark.parametrize(
+    "template",
+    [
+        '[axes]\n"graph.we{c}ight" = [1.0]\n',
+        '[axes]\n"graph.weight{c}" = [1.0]\n',
+        '"graph.we{c}ight" = 1.0\n',  # inside BASE's [overrides]
+        '[axes]\n"graph.weight" = {{ values = [1.0], also = ["velocity_graph.we{c}ight"] }}\n',
+        '[axes]\n"graph.weight" = {{ values = [1.0], "col{c}our" = 1 }}\n',
+        '[execution]\n"work{c}ers" = 2\n',
+    ],
+)
+def test_control_characters_in_keys_are_escaped(template, char):
+    escaped = char.encode("unicode_escape").decode()  # what TOML needs to hold the character
+    toml_char = {"\x85": "\\u0085", "\u2028": "\\u2028", "\x00": "\\u0000",
+                 "\x1b": "\\u001b"}.get(char, escaped)
+    with pytest.raises(QuadmanipInputError) as info:
+        parse(template.format(c=toml_char))
+    message = str(info.value)
+    assert char not in message and message.isprintable(), repr(message)
+    assert message.startswith("s.toml: ")
+
+
+def test_a_control_character_in_the_name_is_refused():
+    with pytest.raises(QuadmanipInputError, match=r"name: 'a\\rb' holds a control character"):
+        parse_sweep('name = "a\\rb"\nbase = "example1"\n', label="s.toml")
+
+
+@pytest.mark.parametrize(
+    "deep",
+    [
+        '[axes]\n"graph.weight" = ' + "[" * 40 + "1.0" + "]" * 40 + "\n",  # bounded by us
+        '[axes]\n"graph.weight" = ' + "[" * 800 + "]" * 800 + "\n",  # tomllib recursion
+        '[axes]\n"graph.weight" = ' + "{ a = " * 600 + "1" + " }" * 600 + "\n",
+        "[" + ".".join(["axes", *["a"] * 1000]) + "]\nvalues = [1.0]\n",  # no tomllib limit
+        "[" + ".".join(["overrides", *["a"] * 1000]) + "]\nb = 1.0\n",
+        "[[" + ".".join(["axes", *["a"] * 200]) + "]]\nvalues = [1.0]\n",
+    ],
+    ids=["arrays-40", "arrays-800", "inline-600", "axes-headers-1000",
+         "overrides-headers-1000", "array-of-tables-200"],
+)
+def test_deep_nesting_is_one_line(deep):
+    with pytest.raises(QuadmanipInputError, match="nested") as info:
+        parse(deep)
+    assert "\n" not in str(info.value) and len(str(info.value)) < 300
+
+
+def test_deep_nesting_in_the_base_scenario(tmp_path):
+    (tmp_path / "deep.toml").write_text("name = 'x'\nextra = " + "[" * 800 + "]" * 800 + "\n")
+    (tmp_path / "s.toml").write_text('base = "deep.toml"\n')
+    with pytest.raises(QuadmanipInputError, match=r"s.toml: base \(deep.toml\): .*nested"):
+        load_sweep(tmp_path / "s.toml")
+
+
+@pytest.mark.parametrize(
+    ("text", "count"),
+    [
+        ("[axes]\n" + "".join(f'"a{i}" = {{ range = [0.0, 1.0, 1000] }}\n' for i in range(4)),
+         "1000000000000 runs (1000 × 1000 × 1000 × 1000 grid points"),
+        ('[axes]\n"graph.weight" = { range = [0.0, 1.0, 1e308] }\n', "about 1e308 runs"),
+        ('[axes]\n"graph.weight" = { logrange = [1.0, 2.0, 1' + "0" * 308 + "] }\n",
+         "about 1e308 runs"),
+        ('[axes]\n"graph.weight" = { random = "uniform", low = 0.0, high = 1.0, '
+         "count = 1000000000000 }\n", "1000000000000 runs"),
+        ("[repetitions]\ncount = 1000000000000\n", "1000000000000 runs (1000000000000 rep"),
+        ('[axes]\n"graph.weight" = { range = [0.0, 1.0, 100001] }\n', "100001 runs"),
+    ],
+)
+def test_absurd_sizes_are_refused_with_the_count_before_building(text, count):
+    import time
+
+    start = time.perf_counter()
+    with pytest.raises(QuadmanipInputError, match="at most 100000 runs per sweep") as info:
+        parse(text)
+    assert count in str(info.value)
+    assert time.perf_counter() - start < 5  # nothing of that size was built
+
+
+def test_zipped_axes_count_once():
+    spec = parse('[axes]\n"graph.weight" = { range = [0.1, 1.0, 400], zip = "z" }\n'
+                 '"avoidance.detection_radius" = { range = [5.0, 9.0, 400], zip = "z" }\n')
+    assert len(spec.runs) == 400
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        ('[axes]\n"graph.weight" = [0.5, nan]\n', r'axes\."graph\.weight"\.values: holds nan'),
+        ('[axes]\n"agents.0.position" = [[0.0, inf, 5.0]]\n', "holds inf"),
+        ('"graph.weight" = -inf\n', r'overrides\."graph\.weight": holds -inf'),
+        ('[axes]\n"graph.weight" = { range = [-1e308, 1e308, 3] }\n', "range: gives inf"),
+        ('[axes]\n"graph.weight" = { random = "uniform", low = -1e308, high = 1e308, '
+         "count = 2 }\n", "too wide"),
+        ('[axes]\n"graph.weight" = { random = "integers", low = 0, high = 1e30, count = 2 }\n',
+         "too wide"),
+    ],
+)
+def test_non_finite_values_are_refused_up_front(text, match):
+    with pytest.raises(QuadmanipInputError, match=match):
+        parse(text)
+
+
+def test_fingerprint_is_the_sweep_not_its_execution_settings():
+    text = '[axes]\n"graph.weight" = [0.25, 0.5]\n'
+    plain = parse(text)
+    assert plain.fingerprint == parse(text).fingerprint
+    assert plain.manifest()["fingerprint"] == plain.fingerprint
+    settings = parse(text + "[execution]\nworkers = 2\nrun_timeout = 5\n")
+    assert settings.fingerprint == plain.fingerprint
+    for other in (parse(text.replace("0.5]", "0.5, 1.0]")), parse(text, default_name="other"),
+                  parse(text + "[repetitions]\ncount = 2\n"),
+                  parse_sweep(BASE.replace("seed = 5", "seed = 6") + text, label="s.toml")):
+        assert other.fingerprint != plain.fingerprint

@@ -3,16 +3,27 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 from typing import Any
 
-from quadmanip.analysis.animation import DEFAULT_FPS, FORMATS
+from quadmanip.analysis.animation import DEFAULT_FPS, FORMATS, GIF_FPS, GIF_MAX_MB
 
 __all__ = ["add_animate_command", "cmd_animate"]
 
 
 def cmd_animate(args: argparse.Namespace) -> int:
-    from quadmanip.analysis.animation import animate_run
+    from quadmanip.analysis.animation import (
+        animate_run,
+        check_format,
+        default_output,
+        option_run_dir,
+    )
+    from quadmanip.io.results import check_out_file
 
+    # Before rendering (minutes for a long run): DIR is a run, the output can be written.
+    run_dir = option_run_dir(args.dir)
+    fmt = check_format(args.format, args.out)
+    check_out_file(Path(args.out) if args.out else default_output(run_dir, fmt))
     options: dict[str, Any] = {
         "speed": args.speed,
         "agents": args.agents,
@@ -24,6 +35,8 @@ def cmd_animate(args: argparse.Namespace) -> int:
     }
     if args.size is not None:
         options["size"] = args.size
+    if args.max_mb is not None:
+        options["max_mb"] = args.max_mb
     path = animate_run(args.dir, args.format, args.out, **options)
     print(f"wrote {path}")
     return 0
@@ -61,9 +74,10 @@ def add_animate_command(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument(
         "--fps",
         type=float,
-        default=DEFAULT_FPS,
+        default=None,
         metavar="N",
-        help=f"video frames per second (default {DEFAULT_FPS})",
+        help=f"video frames per second (default {DEFAULT_FPS} for mp4, {GIF_FPS} for gif; a gif "
+        "frame lasts whole hundredths of a second, so gif rates are 100/n: 50, 33.3, 25, 20, …)",
     )
     p.add_argument(
         "--spheres",
@@ -72,6 +86,13 @@ def add_animate_command(subparsers: Any) -> argparse.ArgumentParser:
     )
     p.add_argument("--no-trails", action="store_true", help="do not draw the paths")
     p.add_argument("--size", metavar="WxH", help="video size in pixels (mp4 960x720, gif 640x480)")
+    p.add_argument(
+        "--max-mb",
+        type=float,
+        metavar="MB",
+        help=f"gif only: keep every k-th frame so the file stays under MB megabytes "
+        f"(default {GIF_MAX_MB:g}; 0: no bound)",
+    )
     p.add_argument(
         "--robot-scale",
         type=float,

@@ -1,16 +1,17 @@
-"""The paper's figures (Sec. 5, Figs. 4-17) for one run, as PNG files.
+"""The figures of one run (the kind of the paper's Sec. 5, Figs. 4-17), as PNG files.
 
 Figures are drawn on :class:`matplotlib.figure.Figure` objects with the Agg canvas, never
 through pyplot, so nothing is shown, no global backend is switched and no figure outlives
-its function. Example 1's figure numbers (4-10) are used for runs without a component and
-Example 2's (13-17, 11-12) for runs that carry one; the file names stay the same.
+its function. Files are named by what they show (``positions.png``, ``thrusts.png``, …,
+:data:`FIGURE_NAMES`); every title names the run (its scenario name), and only the
+paper's own examples (:data:`PAPER_FIGURES`) add "(cf. paper Fig. N)". Legends sit
+outside the axes, so they never cover data.
 """
 
 from __future__ import annotations
 
 import math
 import os
-from collections.abc import Callable
 from itertools import combinations
 from pathlib import Path
 from typing import Any
@@ -18,6 +19,7 @@ from typing import Any
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 from matplotlib.ticker import MaxNLocator
 
 from quadmanip.analysis.geometry import (
@@ -34,8 +36,28 @@ DPI = 110
 MAX_LEGEND_AGENTS = 12
 MAX_LEGEND_PAIRS = 10
 MAX_THRUST_PANELS = 16
+#: The thrust plot gets a zoomed panel per agent when the full range is more than this
+#: many times the range of the zoom (the 5th-95th percentile, padded): spikes of
+#: hundreds of newtons would otherwise flatten the few-newton hover level to a line.
+ZOOM_RATIO = 4.0
+ZOOM_PERCENTILES = (5.0, 95.0)
+TITLE_WRAP = 64  # characters: a longer title puts the run's name on a second line
 
-FIGURE_NAMES = (
+#: Content -> file name, in the order they are drawn.
+FIGURES = {
+    "trajectory": "trajectory.png",
+    "distances": "distances.png",
+    "positions": "positions.png",
+    "euler": "euler.png",
+    "joints": "joints.png",
+    "torques": "torques.png",
+    "thrusts": "thrusts.png",
+    "start_3d": "start_3d.png",
+    "end_3d": "end_3d.png",
+}
+FIGURE_NAMES = tuple(FIGURES.values())
+#: The names earlier versions gave them; writing a run over an old folder removes these.
+LEGACY_FIGURE_NAMES = (
     "fig04_trajectory.png",
     "fig05_distances.png",
     "fig06_positions.png",
@@ -46,19 +68,39 @@ FIGURE_NAMES = (
     "fig11_start_3d.png",
     "fig12_end_3d.png",
 )
+_EXAMPLE1 = {"trajectory": 4, "distances": 5, "positions": 6, "euler": 7, "joints": 8,
+             "torques": 9, "thrusts": 10}
+_EXAMPLE2 = {"start_3d": 11, "end_3d": 12, "positions": 13, "euler": 14, "joints": 15,
+             "torques": 16, "thrusts": 17}
+#: The paper's figure number of each content, for the built-in scenarios of its examples
+#: (Sec. 5.1, Figs. 4-10; Sec. 5.2, Figs. 11-17). Other runs get no figure numbers.
+PAPER_FIGURES: dict[str, dict[str, int]] = {
+    "example1": _EXAMPLE1,
+    "example2": _EXAMPLE2,
+    "example2-smooth": _EXAMPLE2,
+}
 
-__all__ = ["DPI", "FIGURE_NAMES", "paper_figures", "robot_for", "snapshot_3d"]
+__all__ = [
+    "DPI",
+    "FIGURES",
+    "FIGURE_NAMES",
+    "LEGACY_FIGURE_NAMES",
+    "PAPER_FIGURES",
+    "figure_title",
+    "paper_figures",
+    "robot_for",
+    "series_colors",
+    "snapshot_3d",
+    "thrust_zoom",
+]
 
 
 # ----------------------------------------------------------------- helpers
-_scenario_get = scenario_get  # the shared helpers live in quadmanip.analysis.geometry
-
-
 def _has_component(result: Any) -> bool:
     return has_component(result.scenario)
 
 
-def _colors(n: int) -> list[Any]:
+def series_colors(n: int) -> list[Any]:
     from matplotlib import colormaps
 
     cmap = colormaps["tab10"] if n <= 10 else colormaps["turbo"]
@@ -73,54 +115,69 @@ def _new_figure(width: float, height: float) -> Figure:
     return fig
 
 
-def _save(fig: Figure, path: Path) -> Path:
-    """Save as PNG through a temporary file in the same folder, then os.replace."""
+def _save(fig: Figure, path: Path, tight: bool = False) -> Path:
+    """Save as PNG through a temporary file in the same folder, then os.replace.
+
+    ``tight`` crops the empty margin that a 3-D axes leaves around its box.
+    """
     from quadmanip.io.results import atomic_output
 
+    extra: dict[str, Any] = {"bbox_inches": "tight", "pad_inches": 0.15} if tight else {}
     with atomic_output(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=DPI)
+        fig.savefig(tmp, format="png", dpi=DPI, **extra)
     fig.clear()
     return path
 
 
-def _agent_legend(ax: Any, n: int, **kwargs: Any) -> None:
-    if 0 < n <= MAX_LEGEND_AGENTS:
-        ax.legend(fontsize="small", ncol=min(n, 4), **kwargs)
+def _legend(fig: Figure, handles: list[Any], ncol: int) -> None:
+    """One legend for the whole figure, in its own row under the axes (outside them)."""
+    if handles:
+        fig.legend(handles=handles, loc="outside lower center", ncol=max(1, ncol),
+                   fontsize="small", frameon=False)
 
 
-def _example(result: Any) -> tuple[str, Callable[[int, int], str]]:
-    """("Example 1"/"Example 2", picker of the matching figure number)."""
-    if _has_component(result):
-        return "Example 2", lambda ex1, ex2: f"Fig. {ex2}"
-    return "Example 1", lambda ex1, ex2: f"Fig. {ex1}"
+def _agent_handles(n: int, colors: list[Any], **style: Any) -> list[Any]:
+    if not 0 < n <= MAX_LEGEND_AGENTS:
+        return []
+    return [Line2D([], [], color=colors[i], label=f"agent {i + 1}", **style) for i in range(n)]
 
 
-def _title(result: Any, what: str, fig_no: str) -> str:
-    name = _scenario_get(result.scenario, "name", default="")
-    tail = f" — {name}" if name else ""
-    return f"{what} (cf. paper {fig_no}){tail}"
+def figure_title(scenario: Any, what: str, content: str) -> str:
+    """``what — NAME``, plus ``(cf. paper Fig. N)`` for the paper's own examples."""
+    name = str(scenario_get(scenario, "name", default="") or "")
+    number = PAPER_FIGURES.get(name, {}).get(content)
+    tail = f" (cf. paper Fig. {number})" if number is not None else ""
+    if not name:
+        return what + tail
+    title = f"{what} — {name}{tail}"
+    return f"{what}\n{name}{tail}" if len(title) > TITLE_WRAP else title
+
+
+def _title(result: Any, what: str, content: str) -> str:
+    return figure_title(result.scenario, what, content)
 
 
 # ----------------------------------------------------------------- 2-D figures
 def _fig_trajectory(result: Any, path: Path) -> Path:
     p = np.asarray(result.positions, dtype=float)
     n = p.shape[1]
-    colors = _colors(n)
-    fig = _new_figure(6.4, 6.0)
+    colors = series_colors(n)
+    fig = _new_figure(6.4, 6.6)
     ax = fig.add_subplot()
     for i in range(n):
-        ax.plot(p[:, i, 0], p[:, i, 1], color=colors[i], lw=1.5, label=f"agent {i + 1}")
+        ax.plot(p[:, i, 0], p[:, i, 1], color=colors[i], lw=1.5)
         ax.plot(p[0, i, 0], p[0, i, 1], "s", color=colors[i], ms=8, mfc="none", mew=1.8)
         ax.plot(p[-1, i, 0], p[-1, i, 1], "o", color=colors[i], ms=8, mfc="none", mew=1.8)
-    ax.plot([], [], "s", color="k", mfc="none", label="start")
-    ax.plot([], [], "o", color="k", mfc="none", label="end")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(True, alpha=0.3)
-    ax.set_title(_title(result, "Planar trajectory", "Fig. 4"))
-    if n <= MAX_LEGEND_AGENTS:
-        ax.legend(fontsize="small", ncol=2)
+    fig.suptitle(_title(result, "Planar trajectory", "trajectory"))
+    handles = _agent_handles(n, colors, lw=1.5) + [
+        Line2D([], [], ls="none", marker="s", color="k", mfc="none", label="start"),
+        Line2D([], [], ls="none", marker="o", color="k", mfc="none", label="end"),
+    ]
+    _legend(fig, handles, ncol=min(len(handles), 6))
     return _save(fig, path)
 
 
@@ -129,10 +186,10 @@ def _fig_distances(result: Any, path: Path) -> Path:
     n = result.n_agents
     dist = result.pair_distances()
     pairs = list(combinations(range(n), 2))
-    fig = _new_figure(7.5, 4.5)
+    fig = _new_figure(7.5, 4.9)
     ax = fig.add_subplot()
     many = len(pairs) > MAX_LEGEND_PAIRS
-    colors = _colors(len(pairs)) if not many else None
+    colors = series_colors(len(pairs)) if not many else None
     for k, (i, j) in enumerate(pairs):
         if many:
             ax.plot(t, dist[:, i, j], color="0.6", lw=0.6, alpha=0.6)
@@ -151,8 +208,9 @@ def _fig_distances(result: Any, path: Path) -> Path:
     ax.set_ylabel("distance [m]")
     ax.set_ylim(bottom=0.0)
     ax.grid(True, alpha=0.3)
-    ax.set_title(_title(result, "Relative distances", "Fig. 5"))
-    ax.legend(fontsize="small", ncol=3)
+    fig.suptitle(_title(result, "Relative distances", "distances"))
+    handles, _ = ax.get_legend_handles_labels()
+    _legend(fig, handles, ncol=min(len(handles), 4))
     return _save(fig, path)
 
 
@@ -168,54 +226,109 @@ def _stacked(
     """One panel per component of ``series`` (T, n, k), one line per agent."""
     t = np.asarray(result.time, dtype=float)
     n, k = series.shape[1], series.shape[2]
-    colors = _colors(n)
-    fig = _new_figure(7.5, 1.2 + 2.0 * max(k, 1))
+    colors = series_colors(n)
+    fig = _new_figure(7.5, 1.5 + 2.0 * max(k, 1))
     axes = fig.subplots(max(k, 1), 1, sharex=True, squeeze=False)[:, 0]
     for c in range(k):
         ax = axes[c]
         for i in range(n):
-            ax.plot(t, series[:, i, c], color=colors[i], lw=1.3, label=f"agent {i + 1}")
+            ax.plot(t, series[:, i, c], color=colors[i], lw=1.3)
             if dashed is not None:
                 ax.plot(t, dashed[:, i, c], color=colors[i], lw=1.0, ls="--")
-        if dashed is not None:
-            ax.plot([], [], color="k", ls="--", lw=1.0, label=dashed_label)
         ax.set_ylabel(labels[c])
         ax.grid(True, alpha=0.3)
     if k == 0:
         axes[0].text(0.5, 0.5, "no joints", ha="center", va="center",
                      transform=axes[0].transAxes)
     axes[-1].set_xlabel("t [s]")
-    axes[0].set_title(title)
+    fig.suptitle(title)
     if k:
-        _agent_legend(axes[0], n, loc="best")
+        handles = _agent_handles(n, colors, lw=1.3)
+        if dashed is not None:
+            handles.append(Line2D([], [], color="k", ls="--", lw=1.0, label=dashed_label))
+        _legend(fig, handles, ncol=min(len(handles), 6))
     return _save(fig, path)
+
+
+def thrust_zoom(thrusts: np.ndarray) -> tuple[float, float] | None:
+    """The y-limits of the thrust plot's zoomed panels, or None when no zoom is needed.
+
+    The zoom spans the 5th to 95th percentile of every finite thrust, padded by a quarter
+    of that width (at least 0.5 N): the hover level and the flight around it. It is
+    drawn when the full range is more than :data:`ZOOM_RATIO` times that.
+    """
+    f = np.asarray(thrusts, dtype=float)
+    f = f[np.isfinite(f)]
+    if f.size == 0:
+        return None
+    lo, hi = (float(v) for v in np.percentile(f, ZOOM_PERCENTILES))
+    pad = max(0.25 * (hi - lo), 0.5)
+    lo, hi = lo - pad, hi + pad
+    if float(f.max() - f.min()) <= ZOOM_RATIO * (hi - lo):
+        return None
+    return lo, hi
 
 
 def _fig_thrusts(result: Any, path: Path, title: str) -> Path:
     t = np.asarray(result.time, dtype=float)
     f = np.asarray(result.rotor_thrusts, dtype=float)
     n = min(f.shape[1], MAX_THRUST_PANELS)
+    zoom = thrust_zoom(f[:, :n])
     ncols = 1 if n == 1 else 2 if n <= 4 else math.ceil(math.sqrt(n))
     nrows = math.ceil(n / ncols)
-    fig = _new_figure(3.8 * ncols, 1.2 + 2.4 * nrows)
-    axes = fig.subplots(nrows, ncols, sharex=True, sharey=True, squeeze=False).ravel()
+    rows = 2 * nrows if zoom else nrows
+    heights = [1.0, 1.8] * nrows if zoom else [1.0] * nrows
+    fig = _new_figure(3.8 * ncols, 1.4 + (3.4 if zoom else 2.4) * nrows)
+    grid = fig.add_gridspec(rows, ncols, height_ratios=heights)
     rotor_colors = ["tab:blue", "tab:orange", "tab:green", "tab:red"]
+    full_axes: list[Any] = []
+    zoom_axes: list[Any] = []
+    first: Any = None
     for i in range(n):
-        ax = axes[i]
-        for m in range(f.shape[2]):
-            ax.plot(t, f[:, i, m], color=rotor_colors[m % 4], lw=1.2, label=f"F{m + 1}")
+        r, c = divmod(i, ncols)
+        row = 2 * r if zoom else r
+        ax = fig.add_subplot(grid[row, c], sharex=first,
+                             sharey=full_axes[0] if full_axes else None)
+        first = first or ax
+        full_axes.append(ax)
+        panels = [ax]
+        if zoom:
+            zax = fig.add_subplot(grid[row + 1, c], sharex=first,
+                                  sharey=zoom_axes[0] if zoom_axes else None)
+            zoom_axes.append(zax)
+            panels.append(zax)
+            ax.axhspan(*zoom, color="0.85", zorder=0)  # where the zoom below looks
+        for pax in panels:
+            for m in range(f.shape[2]):
+                pax.plot(t, f[:, i, m], color=rotor_colors[m % 4], lw=1.1)
+            pax.grid(True, alpha=0.3)
         ax.set_title(f"agent {i + 1}", fontsize="medium")
-        ax.grid(True, alpha=0.3)
-    for ax in axes[n:]:
-        ax.set_visible(False)
-    for ax in axes[:n]:
-        if ax.get_subplotspec().is_last_row() or ax is axes[n - 1]:
-            ax.set_xlabel("t [s]")
-        if ax.get_subplotspec().is_first_col():
+        if c == 0:
             ax.set_ylabel("thrust [N]")
-    axes[0].legend(fontsize="small", ncol=2)
+            if zoom:
+                panels[1].set_ylabel("zoom [N]")
+        last = r == nrows - 1 or i + ncols >= n
+        for pax in panels[:-1]:
+            pax.tick_params(labelbottom=False)
+        if last:
+            panels[-1].set_xlabel("t [s]")
+        else:
+            panels[-1].tick_params(labelbottom=False)
+        for pax in panels:
+            if c > 0:
+                pax.tick_params(labelleft=False)
+            pax.yaxis.set_major_locator(MaxNLocator(4))
+    if zoom is not None and zoom_axes:
+        zoom_axes[0].set_ylim(*zoom)
+    handles = [Line2D([], [], color=rotor_colors[m % 4], lw=1.2, label=f"F{m + 1}")
+               for m in range(f.shape[2])]
+    if zoom:
+        lo_p, hi_p = ZOOM_PERCENTILES
+        handles.append(Line2D([], [], color="0.85", lw=6,
+                              label=f"zoom: {lo_p:g}th–{hi_p:g}th percentile, padded"))
     more = f" (first {n} of {f.shape[1]} agents)" if f.shape[1] > n else ""
     fig.suptitle(title + more)
+    _legend(fig, handles, ncol=len(handles))
     return _save(fig, path)
 
 
@@ -235,8 +348,8 @@ def snapshot_3d(result: Any, k: int, path: Path, title: str, robot: Any = None) 
     sk = skeleton(robot, q)  # shared with the animations (quadmanip.analysis.geometry)
     d = float(robot.spec.quadrotor.arm_length)
     rings = rotor_rings(sk, ROTOR_RADIUS_FRACTION * d, m=23)
-    colors = _colors(n)
-    fig = _new_figure(7.5, 6.5)
+    colors = series_colors(n)
+    fig = _new_figure(7.5, 5.6)
     ax = fig.add_subplot(projection="3d")
     pts = [sk.rotors.reshape(-1, 3), rings.reshape(-1, 3), sk.links.reshape(-1, 3)]
     for i in range(n):
@@ -245,7 +358,7 @@ def snapshot_3d(result: Any, k: int, path: Path, title: str, robot: Any = None) 
             ax.plot(*np.stack([sk.rotors[i, a], sk.rotors[i, b]]).T, color="k", lw=2.0)
         for ring in rings[i]:
             ax.plot(*ring.T, color=col, lw=1.0)
-        ax.scatter(*sk.centre[i], color=col, s=18, label=f"agent {i + 1}")
+        ax.scatter(*sk.centre[i], color=col, s=18)
         for j in range(sk.links.shape[1] - 1):
             ax.plot(*sk.links[i, j : j + 2].T, color=col, lw=4.0, solid_capstyle="round")
         if sk.plate is not None:
@@ -261,67 +374,70 @@ def snapshot_3d(result: Any, k: int, path: Path, title: str, robot: Any = None) 
         ax.set_xlim(lo[0], hi[0])
         ax.set_ylim(lo[1], hi[1])
         ax.set_zlim(lo[2], hi[2])
-        ax.set_box_aspect(tuple(float(h) for h in half), zoom=0.88)
-    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
-        axis.set_major_locator(MaxNLocator(5))
+        ax.set_box_aspect(tuple(float(h) for h in half), zoom=0.95)
+        # Fewer ticks on the short axes, so their labels do not run into each other.
+        for axis, h in zip((ax.xaxis, ax.yaxis, ax.zaxis), half, strict=True):
+            axis.set_major_locator(MaxNLocator(max(3, min(5, round(6 * h / half.max())))))
     ax.set_xlabel("x [m]", labelpad=10)
     ax.set_ylabel("y [m]", labelpad=10)
     ax.set_zlabel("z [m]", labelpad=8)
-    ax.set_title(title)
-    _agent_legend(ax, n, loc="upper left")
-    return _save(fig, path)
+    fig.suptitle(title)
+    handles = _agent_handles(n, colors, lw=4.0)
+    _legend(fig, handles, ncol=min(len(handles), 6))
+    return _save(fig, path, tight=True)
+
 
 
 # ----------------------------------------------------------------- all of them
 def paper_figures(result: Any, out_dir: str | os.PathLike[str]) -> list[Path]:
-    """Draw Figs. 4-10 (and 11-12 with a component) into ``out_dir``; return the paths."""
+    """Draw the run's figures (:data:`FIGURES`) into ``out_dir``; return the paths.
+
+    The 3-D snapshots at the first and last sample are drawn for robots that carry a
+    component (as the paper's Example 2); the pair distances need two agents.
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t = np.asarray(result.time, dtype=float)
     if t.size == 0:
         return []
-    example, pick = _example(result)
     n = result.n_agents
-    paths = [
-        _fig_trajectory(result, out / FIGURE_NAMES[0]),
-    ]
+    paths = [_fig_trajectory(result, out / FIGURES["trajectory"])]
     if n >= 2:
-        paths.append(_fig_distances(result, out / FIGURE_NAMES[1]))
+        paths.append(_fig_distances(result, out / FIGURES["distances"]))
     paths.append(_stacked(
-        result, out / FIGURE_NAMES[2], np.asarray(result.positions, dtype=float),
+        result, out / FIGURES["positions"], np.asarray(result.positions, dtype=float),
         ["x [m]", "y [m]", "z [m]"],
-        _title(result, f"Positions of the quadrotors, {example}", pick(6, 13)),
+        _title(result, "Positions of the quadrotors", "positions"),
     ))
     paths.append(_stacked(
-        result, out / FIGURE_NAMES[3], np.degrees(np.asarray(result.euler, dtype=float)),
+        result, out / FIGURES["euler"], np.degrees(np.asarray(result.euler, dtype=float)),
         ["roll φ [deg]", "pitch θ [deg]", "yaw ψ [deg]"],
-        _title(result, f"Euler angles, {example}", pick(7, 14)),
+        _title(result, "Euler angles", "euler"),
     ))
     joints = np.asarray(result.joints, dtype=float)
     p = joints.shape[-1]
     paths.append(_stacked(
-        result, out / FIGURE_NAMES[4], joints, [f"α{j + 1} [rad]" for j in range(p)],
-        _title(result, f"Joint angles, {example}", pick(8, 15)),
+        result, out / FIGURES["joints"], joints, [f"α{j + 1} [rad]" for j in range(p)],
+        _title(result, "Joint angles", "joints"),
         dashed=np.asarray(result.joint_targets, dtype=float).reshape(joints.shape),
-        dashed_label="α_d",
+        dashed_label="α_d (target)",
     ))
     paths.append(_stacked(
-        result, out / FIGURE_NAMES[5],
+        result, out / FIGURES["torques"],
         np.asarray(result.joint_torques, dtype=float).reshape(joints.shape),
         [f"u_α{j + 1} [N·m]" for j in range(p)],
-        _title(result, f"Joint torques, {example}", pick(9, 16)),
+        _title(result, "Joint torques", "torques"),
     ))
     paths.append(_fig_thrusts(
-        result, out / FIGURE_NAMES[6],
-        _title(result, f"Rotor thrusts, {example}", pick(10, 17)),
+        result, out / FIGURES["thrusts"], _title(result, "Rotor thrusts", "thrusts"),
     ))
     if _has_component(result):
         robot = robot_for(result)
         if robot.n_dof == np.asarray(result.q).shape[-1]:
             paths.append(snapshot_3d(
-                result, 0, out / FIGURE_NAMES[7],
-                _title(result, f"The robots at t = {t[0]:g} s", "Fig. 11"), robot))
+                result, 0, out / FIGURES["start_3d"],
+                _title(result, f"The robots at t = {t[0]:g} s", "start_3d"), robot))
             paths.append(snapshot_3d(
-                result, t.size - 1, out / FIGURE_NAMES[8],
-                _title(result, f"The robots at t = {t[-1]:g} s", "Fig. 12"), robot))
+                result, t.size - 1, out / FIGURES["end_3d"],
+                _title(result, f"The robots at t = {t[-1]:g} s", "end_3d"), robot))
     return paths

@@ -20,19 +20,25 @@ Definitions (positions are the quadrotor centres of mass, eq. 7):
 from __future__ import annotations
 
 import math
-from dataclasses import asdict
 from itertools import combinations
 from typing import Any
 
 import numpy as np
 
+from quadmanip.io.derived import (
+    DENSE_PAIRS_MAX,
+    event_to_dict,
+    pair_minimum,
+    pair_stats,
+    plain_float,
+    plain_value,
+)
+
 FORMATION_TOLERANCE = 0.05  # m
-#: Up to this many agents pair quantities use the (T, n, n) distance array; above, per-sample
-#: minima and a sparse list of pairs within r (k-d tree), the same numbers in O(T n log n).
-DENSE_PAIRS_MAX = 64
 JOINT_TOLERANCE = 0.01  # rad
 
 __all__ = [
+    "DENSE_PAIRS_MAX",
     "FORMATION_TOLERANCE",
     "JOINT_TOLERANCE",
     "close_pairs",
@@ -49,14 +55,6 @@ __all__ = [
 
 
 # ----------------------------------------------------------------- plain values
-def _float(value: Any) -> float | None:
-    """A plain float, or None for NaN/inf/None."""
-    if value is None:
-        return None
-    x = float(value)
-    return x if math.isfinite(x) else None
-
-
 def _finite_min(values: np.ndarray) -> float | None:
     arr = np.asarray(values, dtype=float)
     arr = arr[np.isfinite(arr)]
@@ -67,31 +65,6 @@ def _finite_max(values: np.ndarray) -> float | None:
     arr = np.asarray(values, dtype=float)
     arr = arr[np.isfinite(arr)]
     return float(arr.max()) if arr.size else None
-
-
-def _plain(value: Any) -> Any:
-    """Recursively turn numpy scalars/arrays, tuples and non-finite floats into JSON values."""
-    if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return [_plain(v) for v in value.tolist()]
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, (int, np.integer)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        return _float(value)
-    return value
-
-
-def event_to_dict(event: Any) -> dict[str, Any]:
-    """An :class:`~quadmanip.sim.result.Event` as a JSON-ready dict."""
-    raw = asdict(event) if hasattr(event, "__dataclass_fields__") else dict(event)
-    out = _plain(raw)
-    out["agents"] = [int(a) for a in raw.get("agents", ())]
-    return out
 
 
 # ----------------------------------------------------------------- time series
@@ -169,7 +142,7 @@ def settling_time(time: np.ndarray, error: np.ndarray, tolerance: float) -> floa
         return None
     outside = np.flatnonzero(~inside)
     k = 0 if outside.size == 0 else int(outside[-1]) + 1
-    return _float(time[k])
+    return plain_float(time[k])
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -181,46 +154,11 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return [(int(s), int(e)) for s, e in zip(starts, ends, strict=True)]
 
 
-def _pair_stats(result: Any) -> Any:
-    """The run's own per-sample pair record (fast path), if it kept one for these samples."""
-    extra = getattr(result, "extra", None)
-    stats = extra.get("pair_stats") if isinstance(extra, dict) else None
-    if stats is None or len(stats.min_distance) != len(np.asarray(result.time)):
-        return None
-    return stats
-
-
-def pair_minimum(result: Any) -> tuple[np.ndarray, np.ndarray]:
-    """(T,) the smallest distance between two quadrotor centres at each sample, (T, 2) that
-    pair (i < j); NaN and −1 where fewer than two agents have finite positions.
-
-    Needs no (T, n, n) array: the run's own pair record (fast path) or one k-d tree per
-    sample, O(T n log n).
-    """
-    stats = _pair_stats(result)
-    if stats is not None:
-        return np.asarray(stats.min_distance, dtype=float), np.asarray(stats.min_pair)
-    from scipy.spatial import cKDTree
-
-    p = np.asarray(result.positions, dtype=float)
-    dmin = np.full(p.shape[0], np.nan)
-    pair = np.full((p.shape[0], 2), -1, dtype=np.int64)
-    for k in range(p.shape[0]):
-        ok = np.flatnonzero(np.all(np.isfinite(p[k]), axis=1))
-        if ok.size < 2:
-            continue
-        d, idx = cKDTree(p[k, ok]).query(p[k, ok], k=2)
-        a = int(np.argmin(d[:, 1]))
-        i, j = int(ok[a]), int(ok[idx[a, 1]])
-        dmin[k], pair[k] = d[a, 1], (min(i, j), max(i, j))
-    return dmin, pair
-
-
 def close_pairs(result: Any, radius: float) -> np.ndarray:
     """(K, 3) int rows (sample, i, j), i < j, of every pair within ``radius`` at a sample,
     sorted by (i, j, sample): from the run's pair record when ``radius`` is the safe
     distance it recorded, else by a k-d tree per sample."""
-    stats = _pair_stats(result)
+    stats = pair_stats(result)
     if stats is not None and radius == float(result.safe_distance):
         rows = np.array([(k, i, j) for k, i, j, _ in stats.close], dtype=np.int64)
     else:
@@ -341,7 +279,8 @@ def collision_episodes(result: Any) -> list[dict[str, Any]]:
             ):
                 current["end"] = t
                 continue
-            current = {"agents": agents, "start": _float(t), "end": _float(t), "source": "event"}
+            current = {"agents": agents, "start": plain_float(t), "end": plain_float(t),
+                       "source": "event"}
             episodes.append(current)
     for ep in episodes:
         ep.pop("_idx", None)
@@ -354,7 +293,7 @@ def summarize(result: Any) -> dict[str, Any]:
     time = np.asarray(result.time, dtype=float)
     n = result.n_agents
     logged = time.size > 0
-    r = _float(result.safe_distance)
+    r = plain_float(result.safe_distance)
 
     # Pair distances (large teams: per-sample minima, no (T, n, n) array).
     min_d = min_d_time = None
@@ -377,12 +316,12 @@ def summarize(result: Any) -> dict[str, Any]:
 
     # Formation.
     form_err = formation_error(result)
-    formation_final = _float(form_err[-1]) if logged else None
+    formation_final = plain_float(form_err[-1]) if logged else None
     formation_time = settling_time(time, form_err, FORMATION_TOLERANCE)
     drift = None
     if logged:
         centroid = np.asarray(result.positions, dtype=float).mean(axis=1)
-        drift = _float(np.linalg.norm(centroid[-1] - centroid[0]))
+        drift = plain_float(np.linalg.norm(centroid[-1] - centroid[0]))
 
     # Attitude and actuation.
     max_tilt = _finite_max(tilt_deg(result)) if logged else None
@@ -405,15 +344,15 @@ def summarize(result: Any) -> dict[str, Any]:
 
     summary = {
         "status": str(result.status),
-        "sim_time": _float(time[-1]) if logged else None,
-        "wall_time": _float(result.wall_time),
+        "sim_time": plain_float(time[-1]) if logged else None,
+        "wall_time": plain_float(result.wall_time),
         "steps": int(result.steps),
         "rhs_evaluations": int(result.rhs_evaluations),
         "n_agents": int(n),
         "min_pair_distance": min_d,
         "min_pair_distance_time": min_d_time,
         "safe_distance": r,
-        "detection_radius": _float(result.detection_radius),
+        "detection_radius": plain_float(result.detection_radius),
         "collisions": len(collision_episodes(result)),
         "formation_error_final": formation_final,
         "formation_time": formation_time,
@@ -429,7 +368,7 @@ def summarize(result: Any) -> dict[str, Any]:
         "joint_tolerance": JOINT_TOLERANCE,
         "events": [event_to_dict(e) for e in result.events],
     }
-    from quadmanip.sim.faults import fault_summary  # every active fault and what it did
+    from quadmanip.analysis.faults import fault_summary  # every active fault and what it did
 
-    summary["faults"] = _plain(fault_summary(result, summary))
+    summary["faults"] = plain_value(fault_summary(result, summary))
     return summary

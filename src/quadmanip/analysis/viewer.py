@@ -36,8 +36,8 @@ import numpy as np
 from quadmanip.analysis.animation import (
     POINTS_ABOVE,
     RunData,
-    _check_format,
-    _check_positive,
+    check_format,
+    check_positive,
     default_output,
     open_run,
     parse_agents,
@@ -186,9 +186,9 @@ def viewer_payload(
     fps: float | None = None,
 ) -> dict[str, Any]:
     """Everything the page shows, as a JSON-ready dict (see the module notes)."""
-    speed = _check_positive(speed, "--speed", "--speed 2")
+    speed = check_positive(speed, "--speed", "--speed 2")
     if fps is not None:
-        _check_positive(fps, "--fps", "--fps 30")  # the page plays at the browser's rate
+        check_positive(fps, "--fps", "--fps 30")  # the page plays at the browser's rate
     with open_run(run_dir) as run:
         chosen = parse_agents(agents, run.n_agents)
         notes: list[str] = []
@@ -244,7 +244,7 @@ def viewer_payload(
         }
         rotor_radius = data.rotor_radius  # true size: the scene was prepared at scale 1
         scale = float(robot_scale) if robot_scale is not None else data.auto_scale
-        scale = _check_positive(scale, "--robot-scale", "--robot-scale 2")
+        scale = check_positive(scale, "--robot-scale", "--robot-scale 2")
         trail_stride = 1
     # uint16 over the box of the sane points; 65535 marks a point that is missing
     # (not finite, or flown far off in a diverged run).
@@ -297,7 +297,7 @@ def render_html(payload: dict[str, Any]) -> str:
     """The viewer page for a payload: template, style, script and data in one string."""
     import html
 
-    from quadmanip import __version__
+    from quadmanip.version import __version__
 
     data = json.dumps(payload, separators=(",", ":"), allow_nan=False)
     data = data.replace("</", "<\\/")  # never close the data's <script> early
@@ -321,7 +321,7 @@ def write_viewer(
     """Write the viewer of ``run_dir`` (default ``run_dir/animation.html``); return its path."""
     from quadmanip.io.results import atomic_write_text
 
-    _check_format("html", out)
+    check_format("html", out)
     target = Path(out) if out is not None else default_output(run_dir, "html")
     page = render_html(viewer_payload(run_dir, **options))
     return atomic_write_text(target, page)

@@ -1,14 +1,10 @@
-"""Writing and reading one run's output folder.
-
-``write_run`` produces, in ``out_dir``::
-
-    trajectories.nc   every logged time series (xarray / netCDF4 via h5netcdf)
-    figures/*.png     the paper's figures (quadmanip.analysis.figures)
-    summary.json      quadmanip.analysis.metrics.summarize, written last
+"""One run's files: the atomic writers, the NetCDF dataset, and reading a run folder back.
 
 Every file goes to a temporary name in its own directory and is moved into place with
-``os.replace``, so a reader never sees half a file, and ``summary.json`` appearing means the
-folder is complete. A folder that already holds a run is refused unless ``overwrite``.
+``os.replace``, so a reader never sees half a file. :func:`check_out_dir` refuses a folder
+that already holds a run unless ``overwrite``. This module writes and reads files and
+draws nothing: :func:`quadmanip.runfolder.write_run` composes a whole run folder
+(trajectories.nc, figures/*.png, summary.json) from it and :mod:`quadmanip.analysis`.
 """
 
 from __future__ import annotations
@@ -23,13 +19,12 @@ from typing import Any
 
 import numpy as np
 
-from quadmanip.errors import QuadmanipInputError
+from quadmanip.errors import QuadmanipInputError, one_line
+from quadmanip.io.derived import DENSE_PAIRS_MAX, event_to_dict, pair_minimum, plain_value
 
 SUMMARY_NAME = "summary.json"
 TRAJECTORIES_NAME = "trajectories.nc"
 FIGURES_DIR = "figures"
-#: Teams larger than this get no figures (they plot every agent and every pair).
-FIGURES_MAX_AGENTS = 200
 NETCDF_ENGINE = "h5netcdf"  # preferred; needs h5py (h5netcdf >= 1.8 no longer pulls it in)
 
 __all__ = [
@@ -40,11 +35,13 @@ __all__ = [
     "atomic_write_bytes",
     "atomic_write_text",
     "check_out_dir",
+    "check_out_file",
+    "check_parents",
+    "ensure_writable_dir",
     "load_run",
     "load_summary",
     "netcdf_engine",
     "to_dataset",
-    "write_run",
 ]
 
 
@@ -113,10 +110,8 @@ def _scenario_dict(scenario: Any) -> Any:
 
 
 def _version() -> str:
-    try:
-        from quadmanip import __version__
-    except ImportError:  # pragma: no cover
-        return "unknown"
+    from quadmanip.version import __version__
+
     return str(__version__)
 
 
@@ -126,13 +121,11 @@ def to_dataset(result: Any) -> Any:
     ``q`` and ``qd`` run over ``dof`` = x, y, z, phi, theta, psi, alpha1 … (xarray cannot
     name a dimension coordinate like the data variable ``q``); ``rotor`` is 1..4,
     ``joint`` alpha1 …, ``euler`` phi, theta, psi, and ``pair_distance`` is
-    time × agent × agent2. Above ``metrics.DENSE_PAIRS_MAX`` agents ``pair_distance`` is
+    time × agent × agent2. Above ``derived.DENSE_PAIRS_MAX`` agents ``pair_distance`` is
     replaced by ``min_pair_distance`` (time) and ``min_pair`` (time × pair), and the
     adjacency attribute by an edge list (``position_edges_json``).
     """
     import xarray as xr
-
-    from quadmanip.analysis.metrics import DENSE_PAIRS_MAX, _plain, event_to_dict, pair_minimum
 
     time = np.asarray(result.time, dtype=float)
     q = np.asarray(result.q, dtype=float)
@@ -198,7 +191,7 @@ def to_dataset(result: Any) -> Any:
         "quadmanip_version": _version(),
         "status": str(result.status),
         "scenario_json": json.dumps(_scenario_dict(result.scenario)),
-        "offsets_json": json.dumps(_plain(np.asarray(result.offsets, dtype=float))),
+        "offsets_json": json.dumps(plain_value(np.asarray(result.offsets, dtype=float))),
         **_adjacency_attr(result.position_adjacency, n),
         "events_json": json.dumps([event_to_dict(e) for e in result.events]),
         "detection_radius": float(result.detection_radius),
@@ -218,10 +211,9 @@ def to_dataset(result: Any) -> Any:
 def _adjacency_attr(adjacency: Any, n: int) -> dict[str, str]:
     """``position_adjacency_json`` (n x n) for small teams; ``position_edges_json``, the
     list of [i, j, a_ij] with i < j and a_ij > 0, above DENSE_PAIRS_MAX agents."""
-    from quadmanip.analysis.metrics import DENSE_PAIRS_MAX, _plain
-
     if n <= DENSE_PAIRS_MAX and not hasattr(adjacency, "tocoo"):
-        return {"position_adjacency_json": json.dumps(_plain(np.asarray(adjacency, dtype=float)))}
+        matrix = plain_value(np.asarray(adjacency, dtype=float))
+        return {"position_adjacency_json": json.dumps(matrix)}
     if hasattr(adjacency, "tocoo"):
         coo = adjacency.tocoo()
         rows, cols, vals = coo.row, coo.col, coo.data
@@ -237,75 +229,161 @@ def _adjacency_attr(adjacency: Any, n: int) -> dict[str, str]:
 
 
 # ----------------------------------------------------------------- run folders
-def check_out_dir(out_dir: str | os.PathLike[str], overwrite: bool = False) -> Path:
-    """Refuse a folder that holds an earlier run (unless ``overwrite``); return it."""
+#: What a run (``quadmanip.runfolder.write_run``, ``quadmanip animate``) puts in its folder.
+RUN_OUTPUTS = (SUMMARY_NAME, TRAJECTORIES_NAME, FIGURES_DIR, "animation.mp4", "animation.gif",
+               "animation.html")
+
+
+def _exists(path: Path) -> bool:
+    try:
+        return path.exists()
+    except OSError:  # e.g. a parent without search permission: creating it will say so
+        return False
+
+
+def check_parents(out: Path, flag: str, subject: Path | None = None) -> None:
+    """Refuse the folder ``out`` when it, or the nearest existing path above it, is a file.
+
+    ``subject`` is what the message names (default ``out``; a file to write in ``out``).
+    """
+    subject = out if subject is None else subject
+    for place in (out, *out.parents):
+        if _exists(place):
+            if place.is_dir():
+                return
+            where = "is a file, not a folder" if place == subject else (
+                f"{place} is a file, so no folder can be made under it")
+            raise QuadmanipInputError(one_line(f"{subject}: {where}; choose another {flag}"))
+
+
+def _earlier_output(out: Path) -> str | None:
+    """The first quadmanip output found in ``out`` (an empty figures/ does not count)."""
+    for name in RUN_OUTPUTS:
+        path = out / name
+        if name == FIGURES_DIR:
+            try:
+                if path.is_dir() and any(path.iterdir()):
+                    return f"{FIGURES_DIR}/"
+            except OSError:  # unreadable: it may hold anything
+                return f"{FIGURES_DIR}/"
+        elif _exists(path):
+            return name
+    return None
+
+
+def _probe(folder: Path) -> None:
+    """Write and remove a file in ``folder``; raise an OSError if that fails."""
+    probe = folder / f".quadmanip-probe-{secrets.token_hex(6)}"
+    fd = os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+    try:
+        os.write(fd, b"quadmanip")
+    finally:
+        os.close(fd)
+        probe.unlink()
+
+
+def _cannot_write(out: Path, flag: str, exc: OSError) -> QuadmanipInputError:
+    reason = exc.strerror or type(exc).__name__
+    return QuadmanipInputError(one_line(f"{out}: cannot write there ({reason}); choose "
+                                        f"another {flag}"))
+
+
+def _missing_folders(out: Path) -> list[Path]:
+    """``out`` and the folders above it that do not exist yet, deepest first."""
+    missing: list[Path] = []
+    for place in (out, *out.parents):
+        if _exists(place):
+            break
+        missing.append(place)
+    return missing
+
+
+def ensure_writable_dir(out_dir: str | os.PathLike[str], flag: str = "--out") -> Path:
+    """Create ``out_dir`` (and its parents) and check a file can be written in it.
+
+    A probe file is written and removed. If either step fails, the folders this call made
+    are removed again and a one-line :class:`QuadmanipInputError` names the folder and
+    ``flag`` (the option that chose it).
+    """
     out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise QuadmanipInputError(f"{out}: is a file, not a folder; choose another --out")
-    if not overwrite and any((out / name).exists() for name in (SUMMARY_NAME, TRAJECTORIES_NAME)):
-        raise QuadmanipInputError(
-            f"{out}: holds an earlier run; pass --overwrite to replace it or choose another --out"
-        )
+    check_parents(out, flag)
+    made: list[Path] = []
+    try:
+        for place in reversed(_missing_folders(out)):
+            try:
+                place.mkdir()
+            except FileExistsError:  # made meanwhile by someone else: fine if a folder
+                if not place.is_dir():
+                    raise
+                continue
+            made.append(place)
+        _probe(out)
+    except OSError as exc:
+        for place in reversed(made):
+            with contextlib.suppress(OSError):
+                place.rmdir()
+        raise _cannot_write(out, flag, exc) from None
     return out
 
 
-def write_run(
-    result: Any,
-    out_dir: str | os.PathLike[str],
-    overwrite: bool = False,
-    figures: bool = True,
-) -> dict[str, Path]:
-    """Write summary.json, trajectories.nc and (``figures``) figures/*.png into ``out_dir``.
+def check_out_file(path: str | os.PathLike[str], flag: str = "--out") -> Path:
+    """Check, creating nothing, that the file ``path`` can be written; return it.
 
-    Returns the paths written: "summary", "trajectories", and with figures "figures" (the
-    folder) and one entry per figure by file stem (e.g. "fig04_trajectory").
+    Refused: an existing folder at ``path``, a file where a folder above it should be, and
+    a nearest existing folder in which no file can be written (probed). An existing file
+    at ``path`` is fine (writing replaces it).
     """
-    from quadmanip.analysis.metrics import summarize
-
-    out = check_out_dir(out_dir, overwrite)
-    summary = summarize(result)  # before anything is written: a bad result writes nothing
-    extra = getattr(result, "extra", None)
-    stream = extra.get("stream") if isinstance(extra, dict) else None
-    dataset = None if stream is not None else to_dataset(result)
-    out.mkdir(parents=True, exist_ok=True)
-    written: dict[str, Path] = {}
-
-    trajectories = out / TRAJECTORIES_NAME
-    if stream is not None:  # streamed during the run (quadmanip.io.stream): finish that file
-        stream.finalize(result, trajectories)
-    else:
-        assert dataset is not None
-        with atomic_output(trajectories) as tmp:
-            dataset.to_netcdf(tmp, engine=netcdf_engine())
-    written["trajectories"] = trajectories
-
-    if figures and result.n_agents > FIGURES_MAX_AGENTS:
-        import warnings
-
-        warnings.warn(
-            f"figures: skipped for {result.n_agents} agents (more than {FIGURES_MAX_AGENTS}: "
-            "the paper's figures plot every agent and every pair); the data is in "
-            f"{TRAJECTORIES_NAME}", stacklevel=2,
+    target = Path(path)
+    if target.is_dir():
+        raise QuadmanipInputError(
+            one_line(f"{target}: is a folder; give {flag} a file name inside it")
         )
-        figures = False
-    if figures:
-        from quadmanip.analysis.figures import FIGURE_NAMES, paper_figures
+    check_parents(target.parent, flag, subject=target)
+    missing = _missing_folders(target.parent)
+    folder = missing[-1].parent if missing else target.parent
+    try:
+        _probe(folder)
+    except OSError as exc:
+        raise _cannot_write(folder, flag, exc) from None
+    return target
 
-        fig_dir = out / FIGURES_DIR
-        paths = paper_figures(result, fig_dir)
-        made = {path.name for path in paths}
-        for stale in FIGURE_NAMES:  # an overwritten run may have had more figures
-            if stale not in made:
-                with contextlib.suppress(FileNotFoundError):
-                    (fig_dir / stale).unlink()
-        written["figures"] = fig_dir
-        for path in paths:
-            written[path.stem] = path
 
-    summary_path = out / SUMMARY_NAME
-    atomic_write_text(summary_path, json.dumps(summary, indent=2, allow_nan=False) + "\n")
-    written["summary"] = summary_path
-    return written
+def check_out_dir(
+    out_dir: str | os.PathLike[str], overwrite: bool = False, create: bool = False
+) -> Path:
+    """Refuse a folder that holds quadmanip output (unless ``overwrite``); return it.
+
+    Output is any of :data:`RUN_OUTPUTS`, so a folder with ``figures/`` but no summary (a
+    run that was stopped while writing) is protected too. With ``create`` the folder is
+    made and probed by :func:`ensure_writable_dir`, so that a run cannot finish only to
+    find it cannot write its results.
+    """
+    out = Path(out_dir)
+    check_parents(out, "--out")
+    for name, folder in ((SUMMARY_NAME, False), (TRAJECTORIES_NAME, False), (FIGURES_DIR, True)):
+        path = out / name  # in the way of what the run writes, even with overwrite
+        if _exists(path) and path.is_dir() != folder:
+            kind = "a file" if folder else "a folder"
+            raise QuadmanipInputError(one_line(
+                f"{path}: is {kind}, where the run writes its {name}; move it away or choose "
+                "another --out"
+            ))
+    if not overwrite:
+        found = _earlier_output(out) if out.is_dir() else None
+        if found == SUMMARY_NAME or found == TRAJECTORIES_NAME:
+            raise QuadmanipInputError(one_line(
+                f"{out}: holds an earlier run; pass overwrite=True (--overwrite on the command "
+                "line) to replace it, or choose another folder (--out)"
+            ))
+        if found is not None:
+            raise QuadmanipInputError(one_line(
+                f"{out}: holds quadmanip output ({found}) but no {SUMMARY_NAME}; pass "
+                "overwrite=True (--overwrite on the command line) to replace it, or choose "
+                "another folder (--out)"
+            ))
+    if create:
+        ensure_writable_dir(out, "--out")
+    return out
 
 
 def load_run(out_dir: str | os.PathLike[str]) -> Any:

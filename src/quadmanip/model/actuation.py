@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from quadmanip.model.rotations import body_z_axis, euler_rate_matrix, rotation_body
+from quadmanip.model.shapes import batched
 
 
 def mixer_matrix(arm_length: float, drag_factor: float) -> np.ndarray:
@@ -32,13 +33,16 @@ def mixer_matrix(arm_length: float, drag_factor: float) -> np.ndarray:
 def generalized_force(
     q: np.ndarray, rotor_thrusts: np.ndarray, joint_torques: np.ndarray, mixer: np.ndarray
 ) -> np.ndarray:
-    """u = [R_b Ω_f F; Qᵀ Ω_τ F; u_α] of eq. (34); batched over leading axes."""
-    q = np.asarray(q, dtype=float)
-    wrench = np.asarray(rotor_thrusts, dtype=float) @ mixer.T  # [..., 6] body force/torque
+    """u = [R_b Ω_f F; Qᵀ Ω_τ F; u_α] of eq. (34); broadcast over leading axes."""
+    q, thrusts, torques = batched(
+        [np.asarray(a, dtype=float) for a in (q, rotor_thrusts, joint_torques)],
+        ["q", "rotor_thrusts", "joint_torques"],
+    )
+    wrench = thrusts @ mixer.T  # [..., 6] body force/torque
     euler = q[..., 3:6]
     u_p = np.einsum("...ij,...j->...i", rotation_body(euler), wrench[..., 0:3])
     u_phi = np.einsum("...ji,...j->...i", euler_rate_matrix(euler), wrench[..., 3:6])
-    return np.concatenate([u_p, u_phi, np.asarray(joint_torques, dtype=float)], axis=-1)
+    return np.concatenate([u_p, u_phi, torques], axis=-1)
 
 
 def allocate(q: np.ndarray, u: np.ndarray, mixer_pinv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -47,15 +51,14 @@ def allocate(q: np.ndarray, u: np.ndarray, mixer_pinv: np.ndarray) -> tuple[np.n
     Ω's first two rows are zero, so Ω⁺ keeps only the body-z part of R_bᵀ u_f: the total
     thrust is u_f·(R_b e3), not ‖u_f‖ (errata 10).
     """
-    q = np.asarray(q, dtype=float)
-    u = np.asarray(u, dtype=float)
+    q, u = batched([np.asarray(q, dtype=float), np.asarray(u, dtype=float)], ["q", "u"])
     euler = q[..., 3:6]
     force_body = np.einsum("...ji,...j->...i", rotation_body(euler), u[..., 0:3])
     torque_body = np.linalg.solve(np.swapaxes(euler_rate_matrix(euler), -1, -2), u[..., 3:6, None])[
         ..., 0
     ]
     wrench = np.concatenate([force_body, torque_body], axis=-1)
-    return wrench @ mixer_pinv.T, u[..., 6:]
+    return wrench @ mixer_pinv.T, u[..., 6:].copy()  # never a view of the caller's u
 
 
 def total_thrust(euler: np.ndarray, force: np.ndarray) -> np.ndarray:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+from quadmanip.errors import ModelError
 from quadmanip.model.spec import (
     AerialManipulatorSpec,
     Joint,
@@ -65,14 +66,22 @@ def paper_quadrotor() -> Quadrotor:
 
 def paper_spec(component: bool = False, strict: bool = False) -> AerialManipulatorSpec:
     """The paper's robot; ``strict=True`` turns the impossible-inertia warning into an error."""
-    return AerialManipulatorSpec(
-        quadrotor=paper_quadrotor(),
-        links=paper_arm(),
-        component=paper_component() if component else None,
-        gravity=GRAVITY,
-        name="paper+component" if component else "paper",
-        physical_inertia="error" if strict else "warn",
-    )
+    try:
+        return AerialManipulatorSpec(
+            quadrotor=paper_quadrotor(),
+            links=paper_arm(),
+            component=paper_component() if component else None,
+            gravity=GRAVITY,
+            name="paper+component" if component else "paper",
+            physical_inertia="error" if strict else "warn",
+        )
+    except ModelError as exc:
+        if not strict or "inertia" not in str(exc):
+            raise
+        raise ModelError(
+            f"{exc}; use AerialManipulator.physical() for a real airframe, or strict=False "
+            "to reproduce the paper"
+        ) from None
 
 
 def physical_quadrotor() -> Quadrotor:

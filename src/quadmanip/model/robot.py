@@ -1,8 +1,10 @@
 """`AerialManipulator`: one robot's dynamics, evaluated for one state or a batch of agents.
 
 Every method takes ``q`` of shape ``(n_dof,)`` or ``(n, n_dof)`` (agents on the leading
-axis) and returns arrays with the same leading shape. The CasADi functions are built once
-per spec; batches go through ``Function.map`` so no Python loop runs over agents.
+axis) and returns arrays with the same leading shape; the other arguments (q̇, u, rotor
+thrusts, joint torques) likewise, broadcast against ``q`` over the leading axes. The CasADi
+functions are built once per spec; batches go through ``Function.map`` so no Python loop
+runs over agents.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from quadmanip.errors import QuadmanipInputError
 from quadmanip.model import presets
 from quadmanip.model.actuation import (
     RotorLimits,
@@ -21,25 +24,30 @@ from quadmanip.model.actuation import (
     mixer_matrix,
 )
 from quadmanip.model.compiled import compile_function
+from quadmanip.model.shapes import broadcast_leading, check_last_axis
 from quadmanip.model.spec import AerialManipulatorSpec
 from quadmanip.model.symbolic import build_symbolic_model
 
 ArrayLike = Any
 
 
-class _Batched:
-    """A CasADi function of column vectors, called on ``(n, k)`` numpy rows.
+class Batched:
+    """A CasADi function of column vectors, called on ``(k,)`` or ``(..., k)`` numpy rows.
 
     CasADi stores matrices column-major, so a C-ordered ``(n, k)`` array is exactly the
     ``(k, n)`` input of ``Function.map(n)``, and an output block of shape ``(r, c)`` per
     agent lands in a C-ordered ``(n, c, r)`` array. CasADi reads and writes those numpy
-    buffers directly (``Function.buffer``): no copies or conversions per call.
+    buffers directly (``Function.buffer``): no copies or conversions per call. Inputs are
+    broadcast over their leading axes (one state against a batch), and every output gets
+    the inputs' leading shape. ``names`` name the inputs in shape errors.
     """
 
-    def __init__(self, fun: ca.Function) -> None:
+    def __init__(self, fun: ca.Function, names: tuple[str, ...] | None = None) -> None:
         self.fun = fun
+        self.names = names or tuple(f"argument {k + 1}" for k in range(fun.n_in()))
         self._buffers: dict[int, tuple[Any, Any]] = {}
         self._shapes = [fun.size_out(k) for k in range(fun.n_out())]
+        self._sizes = [fun.numel_in(k) for k in range(fun.n_in())]
 
     def _buffer(self, n: int) -> tuple[Any, Any]:
         if n not in self._buffers:
@@ -47,18 +55,30 @@ class _Batched:
             self._buffers[n] = mapped.buffer()
         return self._buffers[n]
 
-    def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
+    def _rows(self, args: tuple[Any, ...]) -> tuple[tuple[int, ...], list[np.ndarray]]:
+        """The common leading shape and each input as C-ordered ``(n, k)`` rows."""
         arrays = [np.asarray(a, dtype=float) for a in args]
-        single = arrays[0].ndim == 1
+        for name, size, a in zip(self.names, self._sizes, arrays, strict=True):
+            check_last_axis(a, size, name)
+        leads = [a.shape[:-1] for a in arrays]
+        lead = leads[0]
+        if any(other != lead for other in leads[1:]):
+            lead = broadcast_leading(arrays, self.names)
+            arrays = [np.broadcast_to(a, lead + a.shape[-1:]) for a in arrays]
         rows = [np.ascontiguousarray(a.reshape(-1, a.shape[-1])) for a in arrays]
+        return lead, rows
+
+    def __call__(self, *args: ArrayLike) -> list[np.ndarray]:
+        lead, rows = self._rows(args)
         n = rows[0].shape[0]
-        buf, trigger = self._buffer(n)
-        for k, row in enumerate(rows):
-            buf.set_arg(k, memoryview(row))  # type: ignore[arg-type]
         outs = [np.empty((n, c, r)) for (r, c) in self._shapes]
-        for k, out in enumerate(outs):
-            buf.set_res(k, memoryview(out))  # type: ignore[arg-type]
-        trigger()
+        if n:
+            buf, trigger = self._buffer(n)
+            for k, row in enumerate(rows):
+                buf.set_arg(k, memoryview(row))  # type: ignore[arg-type]
+            for k, out in enumerate(outs):
+                buf.set_res(k, memoryview(out))  # type: ignore[arg-type]
+            trigger()
         results = []
         for (r, c), out in zip(self._shapes, outs, strict=True):
             if c == 1 and r == 1:  # a scalar (K, U): shape () per agent, (n,) for a batch
@@ -67,8 +87,13 @@ class _Batched:
                 arr = out[:, 0, :]
             else:
                 arr = out.transpose(0, 2, 1)
-            results.append(arr[0] if single else arr)
+            results.append(arr.reshape(lead + arr.shape[1:]))
         return results
+
+
+#: The old name, still imported by quadmanip.sim.faults.wind (issue 11 renames it there:
+#: import Batched instead, then delete this line).
+_Batched = Batched
 
 
 class AerialManipulator:
@@ -89,11 +114,13 @@ class AerialManipulator:
         q, qd = sym.q, sym.qd
         opts = {"cse": True}
         terms = ca.Function("terms", [q, qd], [sym.mass_matrix, sym.coriolis, sym.gravity], opts)
-        self._terms = _Batched(compile_function(terms))
-        self._mass = _Batched(ca.Function("mass", [q], [sym.mass_matrix], opts))
-        self._gravity = _Batched(ca.Function("gravity", [q], [sym.gravity], opts))
-        self._energy = _Batched(ca.Function("energy", [q, qd], [sym.kinetic, sym.potential], opts))
-        self._coriolis = _Batched(ca.Function("coriolis", [q, qd], [sym.coriolis], opts))
+        state = ("q", "qd")
+        self._terms = Batched(compile_function(terms, robot=spec.name), state)
+        self._mass = Batched(ca.Function("mass", [q], [sym.mass_matrix], opts), ("q",))
+        self._gravity = Batched(ca.Function("gravity", [q], [sym.gravity], opts), ("q",))
+        energy = ca.Function("energy", [q, qd], [sym.kinetic, sym.potential], opts)
+        self._energy = Batched(energy, state)
+        self._coriolis = Batched(ca.Function("coriolis", [q, qd], [sym.coriolis], opts), state)
 
     # ----------------------------------------------------------------- constructors
     @classmethod
@@ -128,9 +155,12 @@ class AerialManipulator:
         return m, c, g
 
     def forward_dynamics(self, q: ArrayLike, qd: ArrayLike, u: ArrayLike) -> np.ndarray:
-        """q̈ = M⁻¹ (u − C q̇ − G), eq. (22)."""
+        """q̈ = M⁻¹ (u − C q̇ − G), eq. (22); ``u`` the generalised force of eq. (34)."""
+        u = self._vector(u, self.n_dof, "u")
+        qd = np.asarray(qd, dtype=float)
         m, c, g = self._terms(q, qd)
-        rhs = np.asarray(u, dtype=float) - np.einsum("...ij,...j->...i", c, qd) - g
+        broadcast_leading([g, u], ["q", "u"])
+        rhs = u - np.einsum("...ij,...j->...i", c, qd) - g
         return np.linalg.solve(m, rhs[..., None])[..., 0]
 
     def kinetic_energy(self, q: ArrayLike, qd: ArrayLike) -> np.ndarray:
@@ -139,25 +169,49 @@ class AerialManipulator:
 
     def potential_energy(self, q: ArrayLike) -> np.ndarray:
         """U of eq. (19)."""
-        q = np.asarray(q, dtype=float)
+        q = self._vector(q, self.n_dof, "q")
         return self._energy(q, np.zeros_like(q))[1]
 
     # ----------------------------------------------------------------- actuation
     def generalized_force(
         self, q: ArrayLike, rotor_thrusts: ArrayLike, joint_torques: ArrayLike
     ) -> np.ndarray:
-        """Eq. (34): u from the four rotor thrusts and the p joint torques."""
-        return generalized_force(q, rotor_thrusts, joint_torques, self.mixer)
+        """Eq. (34): u (shape ``(n_dof,)`` or ``(n, n_dof)``) from the four rotor thrusts
+        (N) and the p joint torques (N·m)."""
+        return generalized_force(
+            self._vector(q, self.n_dof, "q"),
+            self._vector(rotor_thrusts, 4, "rotor_thrusts"),
+            self._vector(joint_torques, self.n_joints, "joint_torques"),
+            self.mixer,
+        )
 
     def allocate(self, q: ArrayLike, u: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
-        """Eq. (70): (rotor_thrusts, joint_torques) that realise u as closely as possible."""
-        return allocate(q, u, self.mixer_pinv)
+        """Eq. (70): (rotor_thrusts, joint_torques) that realise u as closely as possible.
 
-    def hover_thrusts(self) -> np.ndarray:
-        """Rotor thrusts that hold the robot level with the arm hanging (α = 0)."""
-        q = np.zeros(self.n_dof)
+        ``u`` is the generalised force of eq. (34) in the coordinates of ``q``: N on x, y,
+        z (world frame), N·m conjugate to φ, θ, ψ and to each joint angle.
+        """
+        q = self._vector(q, self.n_dof, "q")
+        return allocate(q, self._vector(u, self.n_dof, "u"), self.mixer_pinv)
+
+    def hover_thrusts(self, q: ArrayLike | None = None) -> np.ndarray:
+        """Rotor thrusts (N) that hold the robot still at ``q``: the allocation of u = G(q).
+
+        ``q`` of shape ``(n_dof,)`` or ``(n, n_dof)``; default the level robot with the arm
+        hanging (q = 0). Exact at a level attitude (φ = θ = 0, any position, yaw and
+        joints: the thrusts also balance the arm's gravity torque on the airframe, while
+        the joints hold G_α themselves); for a tilted ``q`` it is the nearest the rotors
+        can do, as everywhere in (70).
+        """
+        q = np.zeros(self.n_dof) if q is None else self._vector(q, self.n_dof, "q")
         thrusts, _ = self.allocate(q, self.gravity_vector(q))
         return thrusts
+
+    @staticmethod
+    def _vector(value: ArrayLike, size: int, name: str) -> np.ndarray:
+        array = np.asarray(value, dtype=float)
+        check_last_axis(array, size, name)
+        return array
 
     # ----------------------------------------------------------------- blocks
     @cached_property
@@ -165,19 +219,26 @@ class AerialManipulator:
         """Index ranges of p (3), φ (3) and α (p) in q, as in eq. (33)."""
         return slice(0, 3), slice(3, 6), slice(6, self.n_dof)
 
-    def blocks(self, matrix: np.ndarray) -> dict[str, np.ndarray]:
-        """Split M or C into M11 … M33 of eq. (33) (keys '11', '12', …)."""
+    def blocks(self, matrix: ArrayLike) -> dict[str, np.ndarray]:
+        """Split M or C (``(n_dof, n_dof)`` or ``(n, n_dof, n_dof)``) into M11 … M33 of
+        eq. (33) (keys '11', '12', …)."""
+        matrix = np.asarray(matrix, dtype=float)
+        if matrix.ndim < 2 or matrix.shape[-2:] != (self.n_dof, self.n_dof):
+            raise QuadmanipInputError(
+                f"matrix: expected shape ({self.n_dof}, {self.n_dof}) or "
+                f"(n, {self.n_dof}, {self.n_dof}) (M or C), got {matrix.shape}"
+            )
         s = self.block_slices
         return {f"{i + 1}{j + 1}": matrix[..., s[i], s[j]] for i in range(3) for j in range(3)}
 
     # ----------------------------------------------------------------- geometry
     @cached_property
-    def _poses(self) -> _Batched:
+    def _poses(self) -> Batched:
         sym = self._sym
         outs = []
         for body in sym.bodies:
             outs += [body.origin, body.com, ca.vec(body.rotation)]
-        return _Batched(ca.Function("poses", [sym.q], outs))
+        return Batched(ca.Function("poses", [sym.q], outs), ("q",))
 
     @property
     def body_names(self) -> list[str]:

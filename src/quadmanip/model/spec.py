@@ -16,6 +16,8 @@ Frames
 from __future__ import annotations
 
 import math
+import os
+import sys
 import warnings
 from dataclasses import dataclass, field
 
@@ -188,9 +190,10 @@ class AerialManipulatorSpec:
             if "triangle" in problem and not strict:
                 warnings.warn(
                     f"{self.name}: {name} {problem}; kept only to reproduce the paper "
-                    "(use AerialManipulator.physical() for a real airframe)",
+                    "(use AerialManipulator.physical() for a real airframe; strict=True "
+                    "makes this an error)",
                     PhysicalConsistencyWarning,
-                    stacklevel=3,
+                    stacklevel=_caller_stacklevel(),
                 )
             else:
                 raise ModelError(f"{name}: {problem}")
@@ -207,6 +210,28 @@ class AerialManipulatorSpec:
     def total_mass(self) -> float:
         extra = self.component.mass if self.component is not None else 0.0
         return self.quadrotor.mass + sum(link.body.mass for link in self.links) + extra
+
+
+_PACKAGE_DIR = os.path.dirname(os.path.dirname(os.path.abspath(__file__))) + os.sep
+
+
+def _caller_stacklevel() -> int:
+    """The ``stacklevel`` of the nearest caller outside quadmanip, for its caller's warn.
+
+    Frames inside the package and generated code (a dataclass ``__init__`` is
+    ``<string>``) are skipped, so the warning names the user's file and line whatever
+    path (``AerialManipulator.paper()``, ``presets.paper_spec()``, …) led to it.
+    """
+    frame = sys._getframe(2)  # the frame of the function that calls warnings.warn's caller
+    level = 2
+    while frame.f_back is not None:
+        code = frame.f_code
+        generated = code.co_filename == "<string>" and code.co_name == "__init__"
+        if not (code.co_filename.startswith(_PACKAGE_DIR) or generated):
+            break
+        frame = frame.f_back
+        level += 1
+    return level
 
 
 def solid_cylinder(mass: float, length: float, radius: float, com: Vec3) -> RigidBody:

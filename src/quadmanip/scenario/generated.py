@@ -96,6 +96,9 @@ def swarm(n: int = DEFAULT_AGENTS, seed: int = 0) -> dict[str, Any]:
         from quadmanip.errors import QuadmanipInputError
 
         raise QuadmanipInputError(f"--agents: the swarm needs an integer >= 2, got {n!r}")
+    from quadmanip.scenario.memory import check_team_size
+
+    check_team_size(n)  # before the first array: n = 10^8 would die in numpy
     starts, offsets = swarm_positions(n, seed)
     gains = bandwidth_gains(presets.physical_spec(), k_p=K_P).as_table()
     k = min(K_NEAREST, n - 1)

@@ -1,21 +1,69 @@
 """The typed Scenario: everything one closed-loop run needs, validated field by field.
 
 Scenarios are written in TOML (see ``builtin/*.toml``); :func:`quadmanip.scenario.load_scenario`
-turns a file into a :class:`Scenario`. Unknown keys are errors, never ignored.
+turns a file into a :class:`Scenario`. Unknown keys are errors, never ignored. Every number
+is bounded to what is physically or numerically meaningful (:mod:`quadmanip.scenario.bounds`;
+each field's description states its range).
 """
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-Finite = Annotated[float, Field(allow_inf_nan=False)]
-Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
-NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False)]
-Vec3 = tuple[Finite, Finite, Finite]
-PositiveVec3 = tuple[Positive, Positive, Positive]
-Probability = Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)]
+from quadmanip.scenario.bounds import (
+    ANGLE_MAX,
+    ATOL_MAX,
+    DRAG_MAX,
+    EVENT_RATE_MAX,
+    FORCE_MAX,
+    GAIN_MAX,
+    LENGTH_MAX,
+    NOISE_ANGLE_MAX,
+    RATE_MAX,
+    RTOL_MAX,
+    SPEED_MAX,
+    STEP_MIN,
+    TIME_MAX,
+    AbsTol,
+    Angle,
+    AngleVec,
+    Drag,
+    Duration,
+    EventRate,
+    Gain,
+    GainOrZero,
+    GainVec,
+    Length,
+    LengthOrZero,
+    NoiseAngle,
+    PositionVec,
+    Probability,
+    Rate,
+    RelTol,
+    Seed,
+    SpeedOrZero,
+    SpeedVec,
+    Step,
+    Thrust,
+    Time,
+    Torque,
+    Weight,
+    span,
+)
+
+_L = span(-LENGTH_MAX, LENGTH_MAX, "m")
+_V = span(-SPEED_MAX, SPEED_MAX, "m/s")
+_A = span(-ANGLE_MAX, ANGLE_MAX, "rad")
+_T = span(0, TIME_MAX, "s")
+_T_POS = span(0, TIME_MAX, "s", open_lo=True)
+_STEP = span(STEP_MIN, TIME_MAX, "s")
+_F = span(-FORCE_MAX, FORCE_MAX, "N")
+_GAIN = span(0, GAIN_MAX, open_lo=True)
+_SPEED0 = span(0, SPEED_MAX, "m/s")
+_DRAG = span(0, DRAG_MAX, "N·s/m")
+_EVENTS = span(0, EVENT_RATE_MAX, "Hz", open_lo=True)
 
 
 class _Strict(BaseModel):
@@ -28,48 +76,60 @@ class RobotConfig(_Strict):
     preset: Literal["paper", "physical", "three-joint"] = "paper"
     component: bool = False
     strict: bool = False  # the paper preset's impossible inertia becomes an error
-    thrust_min: Finite | None = None  # per-rotor limits in N (override the preset's)
-    thrust_max: Finite | None = None
-    joint_torque_limit: Positive | None = None  # |u_α| bound in N·m
+    thrust_min: Thrust | None = Field(
+        default=None, description=f"per-rotor lower thrust limit (overrides the preset's), {_F}")
+    thrust_max: Thrust | None = Field(
+        default=None, description=f"per-rotor upper thrust limit (overrides the preset's), {_F}")
+    joint_torque_limit: Torque | None = Field(
+        default=None, description=f"|u_α| bound, {span(0, FORCE_MAX, 'N·m', open_lo=True)}")
 
 
 class AgentConfig(_Strict):
     """One agent's initial state, formation offset δ_i and joint target α_d,i."""
 
-    position: Vec3
-    offset: Vec3 = (0.0, 0.0, 0.0)
-    euler: Vec3 = (0.0, 0.0, 0.0)
-    velocity: Vec3 = (0.0, 0.0, 0.0)
-    joints: list[Finite] | None = None  # initial α (default: all zero, arm hanging)
-    joint_target: list[Finite] | None = None  # α_d after the switch-on time (default: zeros)
+    position: PositionVec = Field(description=f"initial [x, y, z], each in {_L}")
+    offset: PositionVec = Field(
+        default=(0.0, 0.0, 0.0), description=f"formation offset δ_i, each in {_L}")
+    euler: AngleVec = Field(default=(0.0, 0.0, 0.0), description=f"initial [φ, θ, ψ], each in {_A}")
+    velocity: SpeedVec = Field(default=(0.0, 0.0, 0.0), description=f"initial ṗ, each in {_V}")
+    joints: list[Angle] | None = Field(
+        default=None, description=f"initial α, one per joint, each in {_A} (default: zeros)")
+    joint_target: list[Angle] | None = Field(
+        default=None, description=f"α_d after the switch-on time, each in {_A} (default: zeros)")
 
 
 class GraphConfig(_Strict):
     """A communication graph: a named topology with one weight, or an explicit adjacency."""
 
     topology: Literal["ring", "complete", "path", "star", "k_nearest", "custom"] = "ring"
-    weight: NonNegative = 0.5
-    adjacency: list[list[Finite]] | None = None  # topology = "custom"
-    k: int | None = Field(default=None, ge=1)  # topology = "k_nearest"
+    weight: GainOrZero = Field(default=0.5, description=f"edge weight a_ij, {span(0, GAIN_MAX)}")
+    adjacency: list[list[Weight]] | None = Field(
+        default=None, description=f"topology = 'custom': n x n weights, each in {span(0, GAIN_MAX)}"
+    )
+    k: int | None = Field(
+        default=None, ge=1, le=10**6, description="topology = 'k_nearest': in [1, n - 1]")
 
 
 class AvoidanceConfig(_Strict):
     """The artificial potential of eq. (42): detection radius R and safe distance r."""
 
-    detection_radius: Positive
-    safe_distance: Positive
+    detection_radius: Length = Field(
+        description=f"R, {span(0, LENGTH_MAX, 'm', open_lo=True)}, > safe_distance")
+    safe_distance: Length = Field(description=f"r, {span(0, LENGTH_MAX, 'm', open_lo=True)}")
     enabled: bool = True
 
 
 class GainsConfig(_Strict):
     """Gains of (76)-(78), as diagonals. Defaults are Sec. 5.1's (Λ_α for two joints)."""
 
-    k_p: PositiveVec3 = (5.0, 5.0, 5.0)
-    k_phi: PositiveVec3 = (10.0, 10.0, 10.0)
-    lambda_phi: PositiveVec3 = (20.0, 20.0, 20.0)
-    k_alpha1: list[Positive] = [5.0, 5.0]
-    k_alpha2: list[NonNegative] = [2.0, 2.0]
-    lambda_alpha: list[Positive] = [10.0, 10.0]
+    k_p: GainVec = Field(default=(5.0, 5.0, 5.0), description=f"K_p, each in {_GAIN}")
+    k_phi: GainVec = Field(default=(10.0, 10.0, 10.0), description=f"K_φ, each in {_GAIN}")
+    lambda_phi: GainVec = Field(default=(20.0, 20.0, 20.0), description=f"Λ_φ, each in {_GAIN}")
+    k_alpha1: list[Gain] = Field(default=[5.0, 5.0], description=f"K¹_α per joint, each in {_GAIN}")
+    k_alpha2: list[GainOrZero] = Field(
+        default=[2.0, 2.0], description=f"K²_α per joint, each in {span(0, GAIN_MAX)}")
+    lambda_alpha: list[Gain] = Field(
+        default=[10.0, 10.0], description=f"Λ_α per joint, each in {_GAIN}")
 
 
 class ControlConfig(_Strict):
@@ -80,29 +140,33 @@ class ControlConfig(_Strict):
     """
 
     law: Literal["simplified", "full"] = "simplified"
-    rate: Positive | None = None
+    rate: Rate | None = Field(
+        default=None, description=f"Hz, {span(0, RATE_MAX, open_lo=True)}; none: continuous")
     desired_rate: Literal["filtered", "zero"] = "filtered"
-    filter_time_constant: Positive = 0.05
+    filter_time_constant: Duration = Field(default=0.05, description=f"τ of φ̇_d's filter, {_T_POS}")
     attitude_feedforward: bool = False  # add φ̇_d to φ̇_r (63) and φ̈_d to φ̈_r (errata 13)
-    consensus_soft_start: NonNegative = 0.0  # s; 0 = the paper's step at t = 0
+    consensus_soft_start: Time = Field(
+        default=0.0, description=f"soft-start time, {_T}; 0 = the paper's step at t = 0")
 
 
 class JointReferenceConfig(_Strict):
     """When α_d switches from the initial joints to the targets, and how."""
 
-    switch_time: NonNegative = 0.0
+    switch_time: Time = Field(default=0.0, description=f"when α_d switches on, {_T}")
     shape: Literal["step", "ramp"] = "step"
-    ramp_duration: Positive = 5.0
+    ramp_duration: Duration = Field(default=5.0, description=f"ramp length, {_T_POS}")
 
 
 class SolverConfig(_Strict):
     """The integrator for the continuous closed loop (scipy.integrate.solve_ivp)."""
 
     method: Literal["LSODA", "BDF", "Radau", "RK45", "DOP853", "RK4"] = "LSODA"
-    rtol: Positive = 1e-6
-    atol: Positive = 1e-8
-    max_step: Positive = 0.05
-    dt: Positive = 1e-3  # fixed step of the plant between control samples (RK4 only)
+    rtol: RelTol = Field(
+        default=1e-6, description=f"relative tolerance, {span(0, RTOL_MAX, open_lo=True)}")
+    atol: AbsTol = Field(
+        default=1e-8, description=f"absolute tolerance, {span(0, ATOL_MAX, open_lo=True)}")
+    max_step: Step = Field(default=0.05, description=f"largest solver step, {_STEP}")
+    dt: Step = Field(default=1e-3, description=f"fixed plant step (sampled runs and RK4), {_STEP}")
     # "auto": the compiled fast path (quadmanip.sim.fast) when it supports the scenario
     # (simplified law, no faults, a C compiler), else the reference numpy path; "fast" or
     # "reference" forces one ("fast" is an error where it cannot run).
@@ -112,7 +176,7 @@ class SolverConfig(_Strict):
 class OutputConfig(_Strict):
     """What is logged and written."""
 
-    sample_dt: Positive = 0.02  # logging period in s
+    sample_dt: Step = Field(default=0.02, description=f"logging period, {_STEP}")
     figures: bool = True
     # Stream logged samples to trajectories.nc in chunks during the run instead of keeping
     # them in memory ("auto": when the log would exceed about 256 MB; fast path only).
@@ -123,8 +187,8 @@ class OutputConfig(_Strict):
 class EdgeLossConfig(_Strict):
     """A communication link (i, j) (0-based agent indices) that goes down at ``time`` for good."""
 
-    edge: tuple[int, int]
-    time: NonNegative = 0.0
+    edge: tuple[int, int] = Field(description="two 0-based agent indices, each in [0, n - 1]")
+    time: Time = Field(default=0.0, description=f"when the link goes down, {_T}")
     graphs: Literal["both", "position", "velocity"] = "both"  # which graph(s) lose it
 
 
@@ -136,8 +200,8 @@ class AgentFailureConfig(_Strict):
     zero. Either way the others still sense it within R and must avoid it.
     """
 
-    agent: int = Field(ge=0)
-    time: NonNegative
+    agent: int = Field(ge=0, description="0-based agent index, in [0, n - 1]")
+    time: Time = Field(description=f"when it fails, {_T}")
     mode: Literal["hover", "fall"] = "hover"
 
 
@@ -151,19 +215,24 @@ class SensingConfig(_Strict):
     ``range``.
     """
 
-    position_noise: NonNegative = 0.0  # σ on p, m
-    velocity_noise: NonNegative = 0.0  # σ on ṗ, m/s
-    attitude_noise: NonNegative = 0.0  # σ on φ, θ, ψ, rad
-    noise_rate: Positive = 50.0  # Hz
-    range: Positive | None = None  # m: avoidance senses only agents this close (default R)
+    position_noise: LengthOrZero = Field(
+        default=0.0, description=f"σ on p, {span(0, LENGTH_MAX, 'm')}")
+    velocity_noise: SpeedOrZero = Field(default=0.0, description=f"σ on ṗ, {_SPEED0}")
+    attitude_noise: NoiseAngle = Field(
+        default=0.0, description=f"σ on φ, θ, ψ, {span(0, NOISE_ANGLE_MAX, 'rad')}")
+    noise_rate: EventRate = Field(
+        default=50.0, description=f"noise knots per s, {_EVENTS}")
+    range: Length | None = Field(default=None, description=(
+        f"avoidance senses only agents this close, {span(0, LENGTH_MAX, 'm', open_lo=True)} "
+        "(default R)"))
 
 
 class GustConfig(_Strict):
     """A "1 − cos" gust: w(t) = velocity · (1 − cos(2π (t − time)/duration))/2 on its window."""
 
-    time: NonNegative
-    duration: Positive
-    velocity: Vec3  # peak gust velocity, m/s
+    time: Time = Field(description=f"start of the gust, {_T}")
+    duration: Duration = Field(description=f"length of the gust, {_T_POS}")
+    velocity: SpeedVec = Field(description=f"peak gust velocity, each in {_V}")
 
 
 class TurbulenceConfig(_Strict):
@@ -173,24 +242,25 @@ class TurbulenceConfig(_Strict):
     time T, and waves travel with speed L/T, so bodies L apart see decorrelated gusts.
     """
 
-    intensity: NonNegative = 0.0  # σ, m/s per axis
-    correlation_time: Positive = 2.0  # T, s
-    correlation_length: Positive = 10.0  # L, m
-    components: int = Field(default=48, ge=1, le=1000)  # sinusoids per axis
+    intensity: SpeedOrZero = Field(default=0.0, description=f"σ per axis, {_SPEED0}")
+    correlation_time: Duration = Field(default=2.0, description=f"T, {_T_POS}")
+    correlation_length: Length = Field(
+        default=10.0, description=f"L, {span(0, LENGTH_MAX, 'm', open_lo=True)}")
+    components: int = Field(default=48, ge=1, le=1000, description="sinusoids per axis, [1, 1000]")
 
 
 class DragConfig(_Strict):
     """Linear drag F_b = k_b (w − v_b) on each body's centre of mass, N·s/m (our choices)."""
 
-    airframe: NonNegative = 0.3  # the quadrotor
-    links: NonNegative = 0.05  # every link of the arm
-    payload: NonNegative = 0.5  # the carried component, if any
+    airframe: Drag = Field(default=0.3, description=f"the quadrotor, {_DRAG}")
+    links: Drag = Field(default=0.05, description=f"every link of the arm, {_DRAG}")
+    payload: Drag = Field(default=0.5, description=f"the component, {_DRAG}")
 
 
 class WindConfig(_Strict):
     """Wind acting on every body through its drag: constant + gusts + turbulence."""
 
-    velocity: Vec3 = (0.0, 0.0, 0.0)  # constant wind, m/s
+    velocity: SpeedVec = Field(default=(0.0, 0.0, 0.0), description=f"constant wind, each in {_V}")
     gusts: list[GustConfig] = []
     turbulence: TurbulenceConfig = TurbulenceConfig()
     drag: DragConfig = DragConfig()
@@ -207,9 +277,10 @@ class WindConfig(_Strict):
 class ActuatorFaultsConfig(_Strict):
     """Actuator limits imposed as a fault (override ``[robot]``'s when set)."""
 
-    thrust_min: Finite | None = None  # per-rotor thrust bounds, N
-    thrust_max: Finite | None = None
-    joint_torque_limit: Positive | None = None  # |u_α| bound, N·m
+    thrust_min: Thrust | None = Field(default=None, description=f"per-rotor lower bound, {_F}")
+    thrust_max: Thrust | None = Field(default=None, description=f"per-rotor upper bound, {_F}")
+    joint_torque_limit: Torque | None = Field(
+        default=None, description=f"|u_α| bound, {span(0, FORCE_MAX, 'N·m', open_lo=True)}")
 
     @property
     def active(self) -> bool:
@@ -227,11 +298,14 @@ class FaultsConfig(_Strict):
     ``message_rate`` times a second in continuous ones (drops only).
     """
 
-    seed: int | None = None  # default: the scenario's seed
+    seed: Seed | None = Field(
+        default=None, description="an integer in [-2^63, 2^64 - 1]; default: the scenario's seed")
     edge_loss: list[EdgeLossConfig] = []
-    message_delay: NonNegative = 0.0  # s
-    drop_probability: Probability = 0.0  # per message, per directed edge
-    message_rate: Positive = 50.0  # Hz, continuous runs
+    message_delay: Time = Field(default=0.0, description=f"{_T}")
+    drop_probability: Probability = Field(
+        default=0.0, description="per message, per directed edge, in [0, 1]")
+    message_rate: EventRate = Field(default=50.0, description=(
+        f"continuous runs, {_EVENTS}"))
     agent_failure: list[AgentFailureConfig] = []
     sensing: SensingConfig = SensingConfig()
     wind: WindConfig = WindConfig()
@@ -266,8 +340,8 @@ class Scenario(_Strict):
 
     name: str
     description: str = ""
-    duration: Positive
-    seed: int = 0
+    duration: Duration = Field(description=f"simulated time, {_T_POS}")
+    seed: Seed = Field(default=0, description="an integer in [-2^63, 2^64 - 1]")
     robot: RobotConfig = RobotConfig()
     agents: list[AgentConfig] = Field(min_length=1)
     graph: GraphConfig = GraphConfig()

@@ -12,6 +12,7 @@ from quadmanip.control.avoidance import make_apf
 from quadmanip.control.graph import Graph, make_graph
 from quadmanip.control.references import JointReference, SoftStart
 from quadmanip.control.scheme import DistributedController, Gains
+from quadmanip.errors import PhysicalConsistencyWarning
 from quadmanip.model import AerialManipulator, AerialManipulatorSpec, presets
 from quadmanip.model.actuation import RotorLimits
 from quadmanip.scenario.schema import GraphConfig, Scenario
@@ -32,18 +33,20 @@ class SampledRateWarning(UserWarning):
 def robot_spec(scenario: Scenario) -> AerialManipulatorSpec:
     """The spec every agent flies, with the scenario's rotor limits applied."""
     cfg = scenario.robot
-    if cfg.preset == "paper":
-        spec = presets.paper_spec(component=cfg.component, strict=cfg.strict)
-    else:
-        spec = PRESETS[cfg.preset](component=cfg.component)
-    quad = spec.quadrotor
-    if cfg.thrust_min is not None or cfg.thrust_max is not None:
-        quad = dataclasses.replace(
-            quad,
-            thrust_min=cfg.thrust_min if cfg.thrust_min is not None else quad.thrust_min,
-            thrust_max=cfg.thrust_max if cfg.thrust_max is not None else quad.thrust_max,
-        )
-        spec = dataclasses.replace(spec, quadrotor=quad)
+    with warnings.catch_warnings():  # the scenario's validation has warned already
+        warnings.simplefilter("ignore", PhysicalConsistencyWarning)
+        if cfg.preset == "paper":
+            spec = presets.paper_spec(component=cfg.component, strict=cfg.strict)
+        else:
+            spec = PRESETS[cfg.preset](component=cfg.component)
+        quad = spec.quadrotor
+        if cfg.thrust_min is not None or cfg.thrust_max is not None:
+            quad = dataclasses.replace(
+                quad,
+                thrust_min=cfg.thrust_min if cfg.thrust_min is not None else quad.thrust_min,
+                thrust_max=cfg.thrust_max if cfg.thrust_max is not None else quad.thrust_max,
+            )
+            spec = dataclasses.replace(spec, quadrotor=quad)
     return spec
 
 

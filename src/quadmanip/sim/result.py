@@ -73,9 +73,3 @@ class Result:
         """(T, n, n) distances between quadrotor centres."""
         p = self.positions
         return np.linalg.norm(p[:, :, None, :] - p[:, None, :, :], axis=-1)
-
-    def summary(self) -> dict[str, Any]:
-        """The numbers a paper's table would quote (see :mod:`quadmanip.analysis.metrics`)."""
-        from quadmanip.analysis.metrics import summarize
-
-        return summarize(self)

@@ -1,8 +1,12 @@
 """Parameter sweeps and Monte Carlo campaigns on Dask distributed (``quadmanip sweep``).
 
-* :mod:`~quadmanip.sweep.spec`: the sweep file → :class:`SweepSpec` and its runs;
+* :mod:`~quadmanip.sweep.spec`: the sweep file → :class:`SweepSpec` and its runs
+  (:mod:`~quadmanip.sweep.axes` the axes and the grid, :mod:`~quadmanip.sweep.values` the
+  checks of every value, nesting and size);
 * :mod:`~quadmanip.sweep.execute`: :func:`run_sweep` on a LocalCluster or a cluster,
-  resumable from ``DIR/runs/<run_id>.json``, table ``DIR/runs.parquet``;
+  resumable from ``DIR/runs/<run_id>.json``, table ``DIR/runs.parquet``
+  (:mod:`~quadmanip.sweep.worker` one run, :mod:`~quadmanip.sweep.table` rows and table,
+  :mod:`~quadmanip.sweep.folder` whose folder it is);
 * :mod:`~quadmanip.sweep.plot`: :func:`sweep_plot`, heatmaps and line plots of a metric.
 
 Dask, pandas and pyarrow are the ``sweep`` extra (``pip install quadmanip[sweep]``); they

@@ -15,12 +15,15 @@ __all__ = ["add_sweep_commands", "cmd_sweep", "cmd_sweep_plot"]
 
 
 def _positive_int(text: str) -> int:
+    from quadmanip.sweep.spec import MAX_WORKERS
+
     try:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a whole number ≥ 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number ≥ 1, got {value}")
+    if not 1 <= value <= MAX_WORKERS:
+        raise argparse.ArgumentTypeError(f"expected a whole number from 1 to {MAX_WORKERS}, "
+                                         f"got {value}")
     return value
 
 
@@ -30,7 +33,8 @@ def add_sweep_commands(subparsers: Any) -> None:
         "sweep", help="run a parameter sweep / Monte Carlo campaign on Dask",
         description="Run every point of a sweep file (docs/sweeps.md) on an embedded Dask "
         "LocalCluster or an existing Dask cluster. Started again with the same command, it "
-        "skips the runs already finished in --out.",
+        "skips the runs already finished in --out; a folder that holds another sweep is "
+        "refused unless --overwrite.",
     )
     sweep.add_argument("sweep_file", metavar="SWEEP.toml", help="the sweep file")
     sweep.add_argument("--out", required=True, metavar="DIR",
@@ -40,6 +44,8 @@ def add_sweep_commands(subparsers: Any) -> None:
                        "sweep file's [execution] scheduler, else a LocalCluster)")
     sweep.add_argument("--workers", type=_positive_int, metavar="N",
                        help="LocalCluster worker processes (default: one per core)")
+    sweep.add_argument("--overwrite", action="store_true",
+                       help="run into a folder that holds another sweep (replacing its table)")
     sweep.add_argument("--quiet", action="store_true", help="no progress bar")
     sweep.set_defaults(func=cmd_sweep)
 
@@ -73,7 +79,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
         outcome = run_sweep(spec, args.out, scheduler=args.scheduler, workers=args.workers,
-                            progress=not args.quiet)
+                            progress=not args.quiet, overwrite=args.overwrite)
     except KeyboardInterrupt:
         print(f"quadmanip: interrupted; finished rows are in {args.out}/runs.parquet — run "
               "the same command again to finish the rest", file=sys.stderr)

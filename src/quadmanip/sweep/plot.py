@@ -22,7 +22,9 @@ from typing import Any
 import numpy as np
 
 from quadmanip.errors import QuadmanipInputError
-from quadmanip.sweep.execute import MANIFEST_NAME, read_table
+from quadmanip.io.results import check_out_file
+from quadmanip.sweep.folder import MANIFEST_NAME
+from quadmanip.sweep.table import read_table
 
 __all__ = ["STATUS_COLOURS", "sweep_plot"]
 
@@ -363,10 +365,11 @@ def sweep_plot(
         except ValueError:
             pass
     title = name + (f" ({', '.join(where)})" if where else "")
+    target = Path(out) if out is not None else folder / f"sweep_{metric_col}.png"
+    check_out_file(target)  # before drawing: a folder, or a path under a file, is refused
     if y_col is not None:
         fig = _heatmap(frame, x_col, y_col, metric_col, title)
     else:
         others = [g[0] for g in groups if x_col not in g]
         fig = _lines(frame, x_col, metric_col, others, title)
-    target = Path(out) if out is not None else folder / f"sweep_{metric_col}.png"
     return _save(fig, target)

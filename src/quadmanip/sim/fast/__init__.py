@@ -26,13 +26,12 @@ def try_simulate_fast(scenario: Any, progress: Any = None, sink: Any = None) -> 
     backend = scenario.solver.backend
     if backend == "reference":
         return None
+    from quadmanip.scenario.runnable import check_backend
     from quadmanip.sim.fast.build import unsupported
 
-    reason = unsupported(scenario)
-    if reason is not None:
-        if backend == "fast":
-            raise QuadmanipInputError(f"solver.backend: 'fast' cannot run this scenario: {reason}; "
-                                      "use backend = 'auto' or 'reference'")
+    if backend == "fast":
+        check_backend(scenario)  # the loader's check: refuses what the fast path cannot run
+    elif unsupported(scenario) is not None:
         return None
     from quadmanip.sim.fast.native import NativeUnavailable
     from quadmanip.sim.fast.simulate import simulate_fast

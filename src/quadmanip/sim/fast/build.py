@@ -14,17 +14,21 @@ from quadmanip.sim.build import (
     team_parameters,
     warn_if_rate_too_slow,
 )
+from quadmanip.sim.fast.faults import FastFaults
 from quadmanip.sim.fast.graphs import sparse_adjacency
 from quadmanip.sim.fast.team import FastTeam
+from quadmanip.sim.faults.failures import actuator_limits, check_edge_losses
 
 
 def unsupported(scenario: Scenario) -> str | None:
-    """Why the fast path cannot run ``scenario`` (None: it can)."""
+    """Why the fast path cannot run ``scenario`` (None: it can).
+
+    The loader asks the same (:func:`quadmanip.scenario.runnable.check_backend`), so
+    ``quadmanip check`` refuses ``solver.backend = "fast"`` wherever ``run`` would.
+    """
     if scenario.control.law != "simplified":
         return "control.law = 'full' (the fast path implements the simplified law (76)-(78))"
-    faults = getattr(scenario, "faults", None)
-    if faults is not None and getattr(faults, "any_active", True):
-        return "faults are configured (the fault model lives on the reference path)"
+    # Faults are stages of the fast path (quadmanip.sim.fast.faults): none is refused.
     from quadmanip.model.compiled import _compiler
 
     if _compiler() is None:
@@ -45,6 +49,20 @@ def build_fast_team(scenario: Scenario) -> tuple[FastTeam, np.ndarray, np.ndarra
     ctl = scenario.control
     jr = scenario.joint_reference
     continuous = ctl.rate is None
+    faults = scenario.faults
+    thrust_limits = (spec.quadrotor.thrust_min, spec.quadrotor.thrust_max)
+    torque_limit = scenario.robot.joint_torque_limit
+    kernel = "nominal"
+    if faults.any_active:
+        check_edge_losses(faults, lambda i, j: bool(adj_a[i, j] > 0.0),
+                          lambda i, j: bool(adj_b[i, j] > 0.0), lambda: _edges(adj_a))
+        if faults.actuators.active:
+            *limits, torque_limit = actuator_limits(faults, *thrust_limits, torque_limit)
+            thrust_limits = (limits[0], limits[1])
+        if faults.noise_active:
+            kernel = "faulty-sensed"
+        elif faults.wind.active or any(f.mode == "fall" for f in faults.agent_failure):
+            kernel = "faulty"
     team = FastTeam(
         spec=spec,
         n=len(scenario.agents),
@@ -60,16 +78,25 @@ def build_fast_team(scenario: Scenario) -> tuple[FastTeam, np.ndarray, np.ndarra
             shape=jr.shape, ramp_duration=jr.ramp_duration,
         ),
         soft_start=SoftStart(ctl.consensus_soft_start),
-        thrust_limits=(spec.quadrotor.thrust_min, spec.quadrotor.thrust_max),
-        torque_limit=scenario.robot.joint_torque_limit,
+        thrust_limits=thrust_limits,
+        torque_limit=torque_limit,
         filtered_rate=continuous and ctl.desired_rate == "filtered",
         tau=ctl.filter_time_constant,
         attitude_feedforward=ctl.attitude_feedforward,
+        kernel=kernel,
     )
+    # The initial state is the nominal loop's (as the reference path's, built before its
+    # fault model); the faults act from the run's start on.
     x0 = team.initial_state(q0, qd0) if continuous else np.concatenate([q0, qd0], axis=1)
+    if faults.any_active:
+        team.attach_faults(FastFaults(scenario, team))
     return team, x0, offsets, adj_a
 
 
+def _edges(adjacency: sp.csr_matrix) -> list[tuple[int, int]]:
+    """The undirected edges (i < j) of a sparse adjacency, as Graph.edges lists them."""
+    coo = sp.triu(adjacency, k=1).tocoo()
+    return sorted(zip(coo.row.tolist(), coo.col.tolist(), strict=True))
 
 
 def fastest_loop_rate_fast(team: FastTeam) -> float:

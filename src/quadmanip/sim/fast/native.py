@@ -7,27 +7,46 @@ split over threads with OpenMP. ``plant_step`` also gets ``batch_rk4(n, x, thrus
 torque, h, substeps, x_out)`` that takes several RK4 sub-steps per agent in C.
 
 The library is compiled once with the system C compiler into the cache folder of
-:mod:`quadmanip.model.compiled`, named by a hash of its source, and loaded with ctypes:
-one call per batch, no Python loop over agents, no CasADi objects at run time.
+:mod:`quadmanip.model.compiled`, named by a hash of the C file itself (with the compiler,
+its flags, CasADi's version and the CPU), and loaded with ctypes: one call per batch, no
+Python loop over agents, no CasADi objects at run time. Whatever the kernels are built
+from (the model, the laws, a constant anywhere) is in that C file, so a changed model can
+never load a library built from an older one.
+
+Building the CasADi functions and writing their C takes a few tenths of a second, so an
+index entry (:func:`quadmanip.model.compiled.read_index`) keyed on the package's source,
+the caller's inputs (the spec, the loop's options), the compiler's fingerprint, the flags,
+CasADi's version and the CPU names the library that those inputs led to: a later process
+loads it without building any CasADi expression (:class:`NativeLibrary`).
 """
 
 from __future__ import annotations
 
 import ctypes
 import hashlib
-import json
 import os
 import shutil
 import subprocess
 import tempfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
-from quadmanip.model.compiled import _compiler, cache_dir, generate_c
+from quadmanip.model.compiled import (
+    _compiler,
+    announce_compile,
+    cache_dir,
+    compiler_fingerprint,
+    compiler_identity,
+    generate_c,
+    index_name,
+    read_index,
+    write_index,
+)
 
 CFLAGS = ("-O2", "-fPIC", "-shared", "-fno-math-errno")
 #: Tuned for the machine that compiles (FMA, AVX): the plant's RK4 step runs 1.7x faster
@@ -37,6 +56,7 @@ CFLAGS = ("-O2", "-fPIC", "-shared", "-fno-math-errno")
 NATIVE_FLAGS = ("-march=native",)
 
 
+@lru_cache(maxsize=1)
 def _cpu_identity() -> str:
     """What -march=native depends on: the CPU model and its feature flags."""
     import platform
@@ -59,6 +79,12 @@ def compile_flags() -> list[str]:
     if not os.environ.get("QUADMANIP_PORTABLE"):
         flags += NATIVE_FLAGS
     return flags
+
+
+def _cpu_tag() -> str:
+    """The CPU as far as the flags depend on it (nothing with QUADMANIP_PORTABLE=1)."""
+    return "" if os.environ.get("QUADMANIP_PORTABLE") else _cpu_identity()
+
 #: Agents per batch from which the C loop is split over OpenMP threads.
 PARALLEL_MIN_AGENTS = 512
 
@@ -138,23 +164,45 @@ CASADI_SYMBOL_EXPORT int batch_rk4(long long n, const double* x, const double* t
 """
 
 
-def _compile(functions: Sequence[ca.Function], rk4: ca.Function | None, target: Path) -> None:
-    cc = _compiler()
-    if cc is None:
-        raise NativeUnavailable(
-            "fast path: no C compiler found (or QUADMANIP_NO_COMPILE is set)"
-        )
+def library_source(functions: Sequence[ca.Function], rk4: ca.Function | None, tag: str) -> str:
+    """The whole C file of a library: CasADi's code for ``functions`` and our batch loops."""
+    source = generate_c(list(functions), tag)
+    # The generated file ends its extern "C" block; our wrappers go after it.
+    source += "\n".join(_wrapper(f) for f in functions)
+    if rk4 is not None:
+        source += _rk4_wrapper(rk4)
+    return source
+
+
+def library_flags(cc: str) -> list[str]:
+    return [*compile_flags(), *(["-fopenmp"] if _use_openmp(cc) else [])]
+
+
+def library_digest(source: str, cc: str) -> str:
+    """The cache key: the C file, the compiler, its flags, CasADi's version and the CPU."""
+    parts = [
+        source, compiler_identity(cc), " ".join(library_flags(cc)), ca.CasadiMeta.version(),
+        _cpu_tag(),
+    ]
+    return hashlib.sha256("\0".join(parts).encode()).hexdigest()[:20]
+
+
+def library_index_name(tag: str, key: str, cc: str) -> str:
+    """The index entry of a library: the package source, ``key``, compiler, flags, CPU.
+
+    No subprocess: the compiler by its fingerprint, OpenMP by whether it was asked for.
+    """
+    openmp = "openmp" if os.environ.get("QUADMANIP_OPENMP") else ""
+    flags = " ".join([*compile_flags(), openmp])
+    return index_name(tag, key, compiler_fingerprint(cc), flags, _cpu_tag())
+
+
+def _compile(source: str, cc: str, target: Path) -> None:
     tag = target.stem
     with tempfile.TemporaryDirectory() as tmp:
-        src_name = f"{tag}.c"
-        source = generate_c(list(functions), tag)
-        # The generated file ends its extern "C" block; our wrappers go after it.
-        source += "\n".join(_wrapper(f) for f in functions)
-        if rk4 is not None:
-            source += _rk4_wrapper(rk4)
-        flags = [*compile_flags(), *(["-fopenmp"] if _use_openmp(cc) else [])]
+        flags = library_flags(cc)
         target.parent.mkdir(parents=True, exist_ok=True)
-        src_path = Path(tmp, src_name)
+        src_path = Path(tmp, f"{tag}.c")
         src_path.write_text(source)
         partial = Path(tmp, target.name)
         result = subprocess.run(
@@ -300,44 +348,67 @@ class BatchFunction:
 class NativeLibrary:
     """The compiled kernels of one robot, loaded from the cache (built on first use).
 
-    ``key`` names everything the generated code depends on (the spec, the source of the
-    symbolic closed loop, CasADi's version); a library whose key is already in the cache
-    loads without building any CasADi expression, so a later process starts in
-    milliseconds.
+    ``build`` returns the per-agent CasADi functions (and the one-step plant function for
+    ``batch_rk4``, or None). The library is named by a hash of their C
+    (:func:`library_digest`), so it is compiled only when the code itself is new.
+    ``key`` names what ``build`` depends on besides the package's source (the spec's
+    repr, the loop's options): with it, an index entry (:func:`library_index_name`)
+    records which library these inputs led to, and a later process whose entry names an
+    existing library loads it without calling ``build`` or writing C (``indexed``
+    true). Without ``key`` the C is always generated. ``robot`` names the robot in the one
+    line that says a compile is under way (:func:`quadmanip.model.compiled.announce_compile`).
     """
 
     def __init__(
-        self, key: str, build: Callable[[], tuple[list[ca.Function], ca.Function | None]],
-        tag: str = "cl",
+        self, build: Callable[[], tuple[list[ca.Function], ca.Function | None]],
+        tag: str = "cl", robot: str | None = None, key: str | None = None,
     ) -> None:
-        digest = hashlib.sha256(
-            (key + ca.CasadiMeta.version() + " ".join(compile_flags()) + str(_use_openmp("cc"))
-             + (_cpu_identity() if not os.environ.get("QUADMANIP_PORTABLE") else "")).encode()
-        ).hexdigest()[:20]
-        target = cache_dir() / f"{tag}_{digest}.so"
-        meta_path = target.with_suffix(".json")
-        if not (target.exists() and meta_path.exists()):
+        cc = _compiler()
+        if cc is None:
+            raise NativeUnavailable(
+                "fast path: no C compiler found (or QUADMANIP_NO_COMPILE is set)"
+            )
+        entry = None if key is None else library_index_name(tag, key, cc)
+        loaded = self._from_index(entry)
+        self.indexed = loaded is not None  # True: found by the index, no C written
+        self.compiled = False  # True: this process compiled the library (a cache miss)
+        if loaded is None:
             functions, rk4 = build()
-            _compile(functions, rk4, target)
-            meta = {
-                "functions": [FunctionInfo.of(f).to_json() for f in functions],
-                "rk4": None if rk4 is None else {"nx": rk4.nnz_in(0)},
-            }
-            staged = meta_path.with_suffix(f".{os.getpid()}.tmp")
-            staged.write_text(json.dumps(meta))
-            os.replace(staged, meta_path)
-        meta = json.loads(meta_path.read_text())
+            source = library_source(functions, rk4, tag)
+            target = cache_dir() / f"{tag}_{library_digest(source, cc)}.so"
+            self.compiled = not target.exists()
+            if self.compiled:
+                announce_compile(robot, tag)
+                _compile(source, cc, target)
+            infos, has_rk4 = [FunctionInfo.of(f) for f in functions], rk4 is not None
+            if entry is not None:
+                write_index(entry, {
+                    "library": target.name, "functions": [i.to_json() for i in infos],
+                    "rk4": has_rk4,
+                })
+        else:
+            target, infos, has_rk4 = loaded
         self.path = target
         self._lib = ctypes.CDLL(str(target))
-        infos = [FunctionInfo.from_json(d) for d in meta["functions"]]
         self.functions = {i.name: BatchFunction(self._lib, i) for i in infos}
         self._rk4 = None
-        if meta["rk4"] is not None:
+        if has_rk4:
             c = self._lib.batch_rk4
             c.restype = ctypes.c_int
             c.argtypes = [ctypes.c_longlong, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p,
                           ctypes.c_double, ctypes.c_longlong, ctypes.c_void_p]
             self._rk4 = c
+
+    @staticmethod
+    def _from_index(entry: str | None) -> tuple[Path, list[FunctionInfo], bool] | None:
+        data = None if entry is None else read_index(entry)
+        if data is None:
+            return None
+        try:
+            infos = [FunctionInfo.from_json(d) for d in data["functions"]]
+            return cache_dir() / data["library"], infos, bool(data["rk4"])
+        except (KeyError, TypeError, ValueError):  # a damaged entry: rebuild it
+            return None
 
     def __getitem__(self, name: str) -> BatchFunction:
         return self.functions[name]

@@ -42,7 +42,11 @@ def _maybe_event(x: np.ndarray, monitor: Monitor, pairs: Pairs | None) -> bool:
     """False only when Monitor.check would certainly find nothing at x."""
     if not _finite(x):
         return True
-    if np.abs(x[:, 3:5]).max() >= monitor.flip_angle:
+    tilt = np.abs(x[:, 3:5])
+    fault = getattr(monitor, "fault", None)  # a FaultMonitor: fallen agents may tumble
+    if fault is not None and fault.falling.any():
+        tilt = tilt[~fault.falling]
+    if tilt.size and tilt.max() >= monitor.flip_angle:
         return True
     if pairs is not None and pairs.d2.size:
         r = monitor.safe_distance
@@ -93,10 +97,22 @@ def run_continuous_fast(
     fixed_dt: float = 1e-3,
     progress: Progress | None = None,
 ) -> Recorder:
-    """Integrate the continuous closed loop from x0 on [0, t_end] (integrate.run_continuous)."""
+    """Integrate the continuous closed loop from x0 on [0, t_end] (integrate.run_continuous).
+
+    Under faults (``team.faults``), as the reference: the solver restarts where a fault
+    changes the loop, its step is capped at a message delay τ (the method of steps: a
+    delayed value always comes from an accepted step's dense output), and each accepted
+    step goes into the history the messages are read from.
+    """
     shape = x0.shape
     fun = team.rhs
     jac: Callable | None = team.jacobian if method in JACOBIAN_METHODS else None
+    faults = team.faults  # quadmanip.sim.fast.faults.FastFaults or None
+    ends = [t_end]  # the solver restarts where a fault changes the loop
+    if faults is not None:
+        faults.start(0.0, x0)
+        max_step = faults.max_step(max_step)
+        ends = [*faults.breakpoints(t_end), t_end]
     samples = _sample_times(t_end, sample_dt)
     rec.record(0.0, x0, team.derivative(0.0, x0)[1], _pairs(team, x0))
     next_sample = 1
@@ -105,15 +121,24 @@ def run_continuous_fast(
         if event is not None:
             rec.stop(event)
             return rec
-    if method == "RK4":
-        stepper: _Stepper = _RK4(fun, x0.ravel(), t_end, fixed_dt)
-    else:
+
+    def make_stepper(t0: float, y0: np.ndarray, t1: float) -> _Stepper:
+        if method == "RK4":
+            return _RK4(fun, y0, t1, fixed_dt, t0)
         solver = SOLVERS[method](
-            fun, 0.0, x0.ravel(), t_end, rtol=rtol, atol=atol, max_step=max_step, jac=jac
+            fun, t0, y0, t1, rtol=rtol, atol=atol, max_step=max_step, jac=jac
         )
-        stepper = _ScipyStepper(solver)
+        return _ScipyStepper(solver)
+
+    segment = 0
+    stepper = make_stepper(0.0, x0.ravel(), ends[0])
+    history = faults is not None and faults.history is not None
     try:
         while stepper.t < t_end:
+            if faults is not None and stepper.t >= ends[segment] - 1e-12 * max(1.0, t_end):
+                segment += 1
+                faults.advance(stepper.t, stepper.y.reshape(shape))
+                stepper = make_stepper(stepper.t, stepper.y.copy(), ends[segment])
             t_old = stepper.t
             message = stepper.step()
             if message is not None:
@@ -124,7 +149,7 @@ def run_continuous_fast(
             x_new = stepper.y.reshape(shape)
             dense: list[Callable] = []  # built only when a sample or an event needs it
 
-            def interp(t: float, dense=dense) -> np.ndarray:
+            def interp(t: float, dense=dense, stepper=stepper) -> np.ndarray:
                 if not dense:
                     dense.append(stepper.dense())
                 return dense[0](t)
@@ -132,6 +157,11 @@ def run_continuous_fast(
             def state_at(t: float) -> np.ndarray:
                 return np.asarray(interp(t)).reshape(shape)
 
+            if history:
+                assert faults is not None
+                if not dense:
+                    dense.append(stepper.dense())
+                faults.observe(t_old, t_new, dense[0], x_new)
             pairs = _pairs(team, x_new)
             event = None
             if _maybe_event(x_new, monitor, pairs):
@@ -199,10 +229,15 @@ def run_sampled_fast(
     blend = 1.0 - math.exp(-period / team.tau)
     par_on = team.sampled_parameters(team.tau, rate_on=True)
     par_off = team.sampled_parameters(team.tau, rate_on=False)
+    faults = team.faults  # quadmanip.sim.fast.faults.FastFaults or None
+    if faults is not None:
+        faults.start(0.0, x0)
     k = 0
     try:
         for k in range(n_periods + 1):
             t = k * period
+            if faults is not None:
+                faults.advance(t, x)
             pairs = _pairs(team, x)
             if k > 0 and x.shape[0] > 1:
                 _track_min_distance(rec, pairs)
@@ -226,7 +261,7 @@ def run_sampled_fast(
                     break
             if k == n_periods:
                 break
-            x = team.plant_step(x, sig.actuation, h, sub)
+            x = team.plant_step(x, sig.actuation, h, sub, t)
             rec.rhs_evaluations += 4 * sub
             rec.steps += 1
             if progress is not None:

@@ -56,6 +56,8 @@ def simulate_fast(scenario: Scenario, progress: Progress | None = None,
     start = time.perf_counter()
     team, x0, offsets, adjacency = build_fast_team(scenario)
     monitor = Monitor(scenario.avoidance.safe_distance, team.n_dof)
+    if team.faults is not None:
+        monitor = team.faults.monitor(monitor)  # a fallen agent may tumble: no flip check
     ctl, solver, out = scenario.control, scenario.solver, scenario.output
     build_time = time.perf_counter() - start
     n = team.n
@@ -107,7 +109,7 @@ def simulate_fast(scenario: Scenario, progress: Progress | None = None,
     }
     if sink is not None:
         extra["stream"] = sink
-    return dataclasses.replace(
+    result = dataclasses.replace(
         base,
         time=series["time"],
         q=series["q"],
@@ -125,6 +127,9 @@ def simulate_fast(scenario: Scenario, progress: Progress | None = None,
         extra=extra,
         joint_saturated=series["joint_saturated"],
     )
+    if team.faults is not None:
+        extra["faults"] = team.faults.report(result)
+    return result
 
 
 def _min_step_distance(rec: Recorder) -> float:

@@ -191,6 +191,7 @@ class ClosedLoopSymbols:
     torque: ca.SX
     qdd: ca.SX
     u: ca.SX  # desired generalised force [u_f; u_τ; u_α] before allocation
+    f: ca.SX | None = None  # a faulty kernel's fault input (closed_loop_symbols)
 
 
 def _desired_attitude(force: ca.SX, yaw: ca.SX) -> ca.SX:
@@ -220,17 +221,46 @@ def _applied_force(spec: AerialManipulatorSpec, q: ca.SX, thrust: ca.SX, torque:
     return ca.vertcat(rot @ wrench[0:3], qm.T @ wrench[3:6], torque)
 
 
-def closed_loop_symbols(spec: AerialManipulatorSpec) -> ClosedLoopSymbols:
-    """One agent's controller, actuators and plant (the simplified law (76)-(78))."""
+def fault_input_size(spec: AerialManipulatorSpec) -> int:
+    """Length of a faulty kernel's ``f``: noise (9), alive (1), wind (3 nb), drag (nb)."""
+    nb = 1 + spec.n_joints + (1 if spec.component is not None else 0)
+    return 10 + 4 * nb
+
+
+def drag_generalized_force(spec: AerialManipulatorSpec, q: ca.SX, qd: ca.SX, wind: ca.SX,
+                           drag: ca.SX) -> ca.SX:
+    """Σ_b J_v,bᵀ k_b (w_b − J_v,b q̇): linear drag on every body's centre of mass, with
+    w_b the wind at that centre (quadmanip.sim.faults.wind.drag_force)."""
+    out = ca.SX.zeros(spec.n_dof)
+    for b, body in enumerate(symbolic_bodies(spec, q)):
+        jv = ca.jacobian(body.com, q)
+        out += jv.T @ (drag[b] * (wind[3 * b : 3 * b + 3] - jv @ qd))
+    return out
+
+
+def closed_loop_symbols(spec: AerialManipulatorSpec, faulty: bool = False,
+                        sensed: bool = False) -> ClosedLoopSymbols:
+    """One agent's controller, actuators and plant (the simplified law (76)-(78)).
+
+    ``faulty`` adds the input ``f`` = [e (9), alive, wind (3 nb), drag (nb)]: the rotor
+    thrusts and joint torques are multiplied by ``alive`` (0: a falling agent), and the
+    drag Σ_b J_v,bᵀ k_b (w_b − v_b) enters the plant. With ``sensed`` the controller (its
+    model terms, laws and allocation) sees q + [e_p, e_φ, 0], q̇ + [e_ṗ, 0] and the plant
+    the true state; without, e is not used.
+    """
     k = spec.n_dof
     p = spec.n_joints
-    q = ca.SX.sym("q", k)
-    qd = ca.SX.sym("qd", k)
+    q_true = ca.SX.sym("q", k)
+    qd_true = ca.SX.sym("qd", k)
     z = ca.SX.sym("z", 3)
     w = ca.SX.sym("w", 3 + p)
     ref = ca.SX.sym("ref", 2 * p)
     par = ca.SX.sym("par", parameter_size(p))
+    f = ca.SX.sym("f", fault_input_size(spec)) if faulty else None
     g = _split_parameters(par, p)
+    q, qd = q_true, qd_true  # what the controller sees (own symbols when it is sensed)
+    if f is not None and sensed:
+        q, qd = ca.SX.sym("qc", k), ca.SX.sym("qdc", k)
     terms = lean_terms(spec, q, qd)
     mass, cor, grav = terms.mass, terms.coriolis, terms.gravity
     ps, fs, js = slice(0, 3), slice(3, 6), slice(6, k)
@@ -273,27 +303,43 @@ def closed_loop_symbols(spec: AerialManipulatorSpec) -> ClosedLoopSymbols:
     thrust_raw = ca.DM(np.linalg.pinv(_mixer(spec))) @ ca.vertcat(force_body, torque_body)
     thrust = ca.fmin(ca.fmax(thrust_raw, g["thrust_low"]), g["thrust_high"])
     torque = ca.fmin(ca.fmax(u_alpha, -g["torque_limit"]), g["torque_limit"])
-
-    # plant (34), (22)
-    u = _applied_force(spec, q, thrust, torque)
-    qdd = _cholesky_solve(mass, u - cor @ qd - grav)
+    if f is None:
+        # plant (34), (22)
+        u = _applied_force(spec, q, thrust, torque)
+        qdd = _cholesky_solve(mass, u - cor @ qd - grav)
+    else:
+        nb = (f.shape[0] - 10) // 4
+        if sensed:  # the controller's estimate: q + [e_p, e_φ, 0], q̇ + [e_ṗ, 0]
+            seen = [q_true + ca.vertcat(f[0:6], ca.SX.zeros(p)),
+                    qd_true + ca.vertcat(f[6:9], ca.SX.zeros(3 + p))]
+            euler_d, thrust_raw, thrust, u_alpha, torque, u_f, u_tau = ca.substitute(
+                [euler_d, thrust_raw, thrust, u_alpha, torque, u_f, u_tau], [q, qd], seen)
+        thrust, torque = f[9] * thrust, f[9] * torque  # the actuation mask
+        u = _applied_force(spec, q_true, thrust, torque) + drag_generalized_force(
+            spec, q_true, qd_true, f[10 : 10 + 3 * nb], f[10 + 3 * nb :])
+        if sensed:  # the plant moves with its own state, not the controller's estimate
+            plant = lean_terms(spec, q_true, qd_true)
+            qdd = _cholesky_solve(plant.mass, u - plant.bias)
+        else:
+            qdd = _cholesky_solve(mass, u - cor @ qd - grav)
     return ClosedLoopSymbols(
-        q, qd, z, w, ref, par, euler_d, thrust_raw, thrust, u_alpha, torque, qdd,
-        ca.vertcat(u_f, u_tau, u_alpha),
+        q_true, qd_true, z, w, ref, par, euler_d, thrust_raw, thrust, u_alpha, torque, qdd,
+        ca.vertcat(u_f, u_tau, u_alpha), f,
     )
 
 
 def continuous_functions(
-    spec: AerialManipulatorSpec, filtered: bool
+    spec: AerialManipulatorSpec, filtered: bool, faulty: bool = False, sensed: bool = False,
 ) -> tuple[ca.Function, ca.Function, ca.Function]:
     """(rhs, jac, mass) of one agent's continuous closed loop, state x = [q, q̇(, z_φ)].
 
     rhs(x, w, ref, par) -> (ẋ, φ_d, thrust, thrust_raw, torque, torque_raw, u)
     jac(x, w, ref, par) -> (∂ẋ/∂x, ∂ẋ/∂w), structurally sparse.
     With ``filtered``, ż = (φ_d − z)/τ with τ = par.memory_time; without, z is absent
-    and φ̇_d = 0 (rate_on = 0).
+    and φ̇_d = 0 (rate_on = 0). ``faulty`` (and ``sensed``) add the fault input ``f`` of
+    :func:`closed_loop_symbols` as a fifth argument (names cl_rhs_F…, cl_jac_F…).
     """
-    s = closed_loop_symbols(spec)
+    s = closed_loop_symbols(spec, faulty, sensed)
     g = _split_parameters(s.par, spec.n_joints)
     outs = [s.euler_desired, s.thrust, s.thrust_raw, s.torque, s.torque_raw, s.u]
     if filtered:
@@ -304,18 +350,66 @@ def continuous_functions(
         outs = ca.substitute([ca.vertcat(s.qd, s.qdd), *outs], [s.z], [ca.SX.zeros(3)])
     opts = {"cse": True}
     tag = "f" if filtered else "z"
+    if s.f is not None:
+        tag = ("Fs" if sensed else "F") + tag
+    args, names = [x, s.w, s.ref, s.par], ["x", "w", "ref", "par"]
+    if s.f is not None:
+        args, names = [*args, s.f], [*names, "f"]
     rhs = ca.Function(
-        f"cl_rhs_{tag}", [x, s.w, s.ref, s.par], outs,
-        ["x", "w", "ref", "par"], ["xdot", "euler_d", "thrust", "thrust_raw", "torque",
-                                   "torque_raw", "u"], opts,
+        f"cl_rhs_{tag}", args, outs, names,
+        ["xdot", "euler_d", "thrust", "thrust_raw", "torque", "torque_raw", "u"], opts,
     )
     xd = outs[0]
     jac = ca.Function(
-        f"cl_jac_{tag}", [x, s.w, s.ref, s.par],
-        [ca.jacobian(xd, x), ca.jacobian(xd, s.w)],
-        ["x", "w", "ref", "par"], ["jx", "jw"], opts,
+        f"cl_jac_{tag}", args, [ca.jacobian(xd, x), ca.jacobian(xd, s.w)], names,
+        ["jx", "jw"], opts,
     )
     return rhs, jac, mass_function(spec)
+
+
+def wind_functions(spec: AerialManipulatorSpec) -> tuple[ca.Function, ...]:
+    """(coms, drag, plant, step) for wind in the fast path (nb bodies, k = n_dof):
+
+    cl_coms(q) -> the bodies' centres of mass (3 nb), where the wind is evaluated;
+    cl_drag(q, q̇, wind, drag) -> Σ_b J_v,bᵀ k_b (w_b − v_b) (k);
+    cl_plant_wind(x, thrust, torque, wind, drag) -> ẋ = [q̇, q̈] of the plant under held
+    commands and the drag (a sampled run's RK4 stage, integrate.run_sampled);
+    cl_step_wind(x, thrust, torque, h, stages, drag) -> one such RK4 step when the wind is
+    the same at every body (no turbulence): ``stages`` = w at t, t + h/2 and t + h (9).
+    """
+    k, p = spec.n_dof, spec.n_joints
+    nb = (fault_input_size(spec) - 10) // 4
+    q, qd = ca.SX.sym("q", k), ca.SX.sym("qd", k)
+    wind, drag = ca.SX.sym("wind", 3 * nb), ca.SX.sym("drag", nb)
+    x = ca.SX.sym("x", 2 * k)
+    thrust, torque = ca.SX.sym("thrust", 4), ca.SX.sym("torque", p)
+    opts = {"cse": True}
+    coms = ca.Function("cl_coms", [q], [ca.vertcat(*[b.com for b in symbolic_bodies(spec, q)])],
+                       ["q"], ["coms"], opts)
+    force = ca.Function("cl_drag", [q, qd, wind, drag],
+                        [drag_generalized_force(spec, q, qd, wind, drag)],
+                        ["q", "qd", "wind", "drag"], ["force"], opts)
+    xq, xv = x[:k], x[k:]
+    terms = lean_terms(spec, xq, xv)
+    u = _applied_force(spec, xq, thrust, torque) + drag_generalized_force(
+        spec, xq, xv, wind, drag)
+    plant = ca.Function(
+        "cl_plant_wind", [x, thrust, torque, wind, drag],
+        [ca.vertcat(xv, _cholesky_solve(terms.mass, u - terms.bias))],
+        ["x", "thrust", "torque", "wind", "drag"], ["xdot"], opts,
+    )
+    h, stages = ca.SX.sym("h"), ca.SX.sym("stages", 9)
+    at = [ca.repmat(stages[3 * i : 3 * i + 3], nb, 1) for i in range(3)]  # t, t + h/2, t + h
+    k1 = plant(x, thrust, torque, at[0], drag)
+    k2 = plant(x + 0.5 * h * k1, thrust, torque, at[1], drag)
+    k3 = plant(x + 0.5 * h * k2, thrust, torque, at[1], drag)
+    k4 = plant(x + h * k3, thrust, torque, at[2], drag)
+    step = ca.Function(
+        "cl_step_wind", [x, thrust, torque, h, stages, drag],
+        [x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)],
+        ["x", "thrust", "torque", "h", "stages", "drag"], ["x_next"], opts,
+    )
+    return coms, force, plant, step
 
 
 def mass_function(spec: AerialManipulatorSpec) -> ca.Function:

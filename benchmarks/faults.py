@@ -1,0 +1,126 @@
+"""What faults cost on the compiled fast path (issue 11): the same runs with and without.
+
+    .venv/bin/python benchmarks/faults.py [--quick]
+
+* **Example 1** (60 s, LSODA at the scenario's rtol 1e-6) without faults and with
+  ``faults.message_delay = 0.05`` (a delay differential equation, method of steps);
+* **Example 2 with smooth references** (``example2-smooth``, 50 s) without faults and
+  with ``faults.sensing.position_noise = 0.01`` (1 cm of seeded smooth noise);
+* **swarm**, 1000 agents, 2 s of 1 kHz sampled control, without faults and with sensing
+  noise (1 cm, 1 cm/s), 20 % message drops and a 3 m/s wind with its drag, as
+  agent-steps per second (one step: one control period of one agent).
+
+Each number is the median of three whole ``simulate()`` calls in this process, after a
+warm-up run of each configuration that compiles (or loads) its kernels. Prints a table,
+the ratios against their targets (at most 2x the fault-free time for the first two, at
+least 50 % of the fault-free throughput for the swarm) and one JSON line. ``--quick``
+runs shorter durations (Example 1 10 s, Example 2 10 s, the swarm 0.5 s).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import time
+import warnings
+
+REPEATS = 3
+SWARM_AGENTS = 1000
+SWARM_FAULTS = {
+    "faults.sensing.position_noise": 0.01,
+    "faults.sensing.velocity_noise": 0.01,
+    "faults.drop_probability": 0.2,
+    "faults.wind.velocity": [3.0, 0.0, 0.0],
+}
+TARGETS = {"example1_delay_ratio": 2.0, "example2_noise_ratio": 2.0,
+           "swarm_faults_throughput_fraction": 0.5}
+
+
+def _scenario(name: str, overrides: dict, agents: int | None = None):
+    from quadmanip.scenario import load_scenario
+
+    return load_scenario(name, overrides=overrides, agents=agents)
+
+
+def _run(name: str, overrides: dict, agents: int | None = None):
+    from quadmanip.sim import simulate
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the paper preset's inertia, said once is enough
+        scenario = _scenario(name, overrides, agents)
+        start = time.perf_counter()
+        result = simulate(scenario)
+        wall = time.perf_counter() - start
+    return wall, result
+
+
+def timed(name: str, overrides: dict, agents: int | None = None) -> dict:
+    """Warm-up (short), then the median of REPEATS whole runs."""
+    _run(name, {**overrides, "duration": 0.2}, agents)  # compiles or loads the kernels
+    walls, result = [], None
+    for _ in range(REPEATS):
+        wall, result = _run(name, overrides, agents)
+        walls.append(wall)
+    assert result is not None
+    return {"wall_s": statistics.median(walls), "walls": walls, "status": result.status,
+            "backend": result.extra.get("backend"), "steps": result.steps,
+            "rhs": result.rhs_evaluations, "n": result.n_agents}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="shorter runs")
+    args = parser.parse_args()
+    d1, d2, ds = (10.0, 10.0, 0.5) if args.quick else (60.0, 50.0, 2.0)
+    load0 = os.getloadavg()[0]
+    rows: dict[str, dict] = {}
+    rows["example1"] = timed("example1", {"duration": d1})
+    rows["example1_delay"] = timed("example1", {"duration": d1, "faults.message_delay": 0.05})
+    rows["example2"] = timed("example2-smooth", {"duration": d2})
+    rows["example2_noise"] = timed(
+        "example2-smooth", {"duration": d2, "faults.sensing.position_noise": 0.01})
+    rows["swarm"] = timed("swarm", {"duration": ds}, agents=SWARM_AGENTS)
+    rows["swarm_faults"] = timed("swarm", {"duration": ds, **SWARM_FAULTS}, agents=SWARM_AGENTS)
+    for key in ("swarm", "swarm_faults"):
+        r = rows[key]
+        r["agent_steps_per_s"] = r["n"] * r["steps"] / r["wall_s"]
+    load1 = os.getloadavg()[0]
+
+    print(f"machine: {os.cpu_count()} CPUs, load average at start {load0:.2f}, "
+          f"at end {load1:.2f}")
+    print(f"{'run':<18} {'backend':<8} {'status':<10} {'steps':>7} {'rhs':>8} "
+          f"{'median s':>9}  runs (s)")
+    for key, r in rows.items():
+        runs = ", ".join(f"{w:.2f}" for w in r["walls"])
+        print(f"{key:<18} {r['backend']:<8} {r['status']:<10} {r['steps']:>7} {r['rhs']:>8} "
+              f"{r['wall_s']:>9.3f}  {runs}")
+    for key in ("swarm", "swarm_faults"):
+        print(f"{key:<18} {rows[key]['agent_steps_per_s']:,.0f} agent-steps/s "
+              f"({SWARM_AGENTS} agents, {ds:g} s)")
+    measured = {
+        "example1_delay_ratio": rows["example1_delay"]["wall_s"] / rows["example1"]["wall_s"],
+        "example2_noise_ratio": rows["example2_noise"]["wall_s"] / rows["example2"]["wall_s"],
+        "swarm_faults_throughput_fraction": (rows["swarm_faults"]["agent_steps_per_s"]
+                                             / rows["swarm"]["agent_steps_per_s"]),
+    }
+    met = {
+        "example1_delay_ratio": measured["example1_delay_ratio"] <= TARGETS["example1_delay_ratio"],
+        "example2_noise_ratio": measured["example2_noise_ratio"] <= TARGETS["example2_noise_ratio"],
+        "swarm_faults_throughput_fraction": (measured["swarm_faults_throughput_fraction"]
+                                             >= TARGETS["swarm_faults_throughput_fraction"]),
+    }
+    print()
+    for key, value in measured.items():
+        bound = "<=" if key.endswith("ratio") else ">="
+        print(f"target {key:<34} {bound} {TARGETS[key]:<4g} measured {value:8.3f}  "
+              f"{'met' if met[key] else 'NOT met'}")
+    print(json.dumps({"measured": measured, "met": met, "quick": args.quick,
+                      "load_average": [load0, load1],
+                      "runs": {k: {kk: v for kk, v in r.items() if kk != "walls"}
+                               for k, r in rows.items()}}))
+
+
+if __name__ == "__main__":
+    main()

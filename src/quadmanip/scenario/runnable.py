@@ -1,0 +1,65 @@
+"""What a run would refuse, decided from the scenario once, for ``check`` and ``run`` alike.
+
+The simulator asks the same questions (:mod:`quadmanip.sim.fast`,
+:mod:`quadmanip.sim.faults`), so a scenario that passes ``quadmanip check`` is never
+refused by ``quadmanip run`` for its own content, and each condition is written once.
+What the fast path supports is :mod:`quadmanip.backends`'s to say, below both the
+scenario and the simulator.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from quadmanip import backends
+from quadmanip.scenario.messages import ScenarioError
+
+
+def fast_path_obstacle(scenario: Any) -> str | None:
+    """Why the compiled fast path cannot run ``scenario`` here (None: it can).
+
+    :func:`quadmanip.backends.fast_path_obstacle` for the scenario's control law: the rule
+    the simulator applies too.
+    """
+    return backends.fast_path_obstacle(scenario.control.law)
+
+
+def check_backend(scenario: Any) -> None:
+    """``solver.backend = "fast"`` where the fast path cannot run the scenario: refused."""
+    if scenario.solver.backend != "fast":
+        return
+    reason = fast_path_obstacle(scenario)
+    if reason is not None:
+        raise ScenarioError(
+            "solver.backend",
+            f"'fast' cannot run this scenario: {reason}; use backend = 'auto' or 'reference'",
+        )
+
+
+def fault_thrust_limits(
+    actuators: Any, low: float | None, high: float | None
+) -> tuple[float | None, float | None]:
+    """The per-rotor thrust limits under ``faults.actuators`` over the robot's (low, high).
+
+    Raises :class:`ScenarioError` when the result has thrust_min above thrust_max.
+    """
+    lo = actuators.thrust_min if actuators.thrust_min is not None else low
+    hi = actuators.thrust_max if actuators.thrust_max is not None else high
+    if lo is not None and hi is not None and lo > hi:
+        field = "thrust_min" if actuators.thrust_min is not None else "thrust_max"
+        whose_lo = "faults.actuators" if actuators.thrust_min is not None else "the robot's"
+        whose_hi = "faults.actuators" if actuators.thrust_max is not None else "the robot's"
+        raise ScenarioError(
+            f"faults.actuators.{field}",
+            f"thrust_min = {lo:g} N ({whose_lo}) is above thrust_max = {hi:g} N ({whose_hi}); "
+            "give thrust_min <= thrust_max",
+        )
+    return lo, hi
+
+
+def check_runnable(scenario: Any, spec: Any) -> None:
+    """Everything ``run`` would refuse about the scenario itself, refused now."""
+    check_backend(scenario)
+    act = scenario.faults.actuators
+    if act.active:
+        fault_thrust_limits(act, spec.quadrotor.thrust_min, spec.quadrotor.thrust_max)

@@ -1,0 +1,92 @@
+"""Sensing faults: seeded smooth Gaussian noise on what the controllers see, and a range.
+
+The noise is added to the position, attitude and velocity an agent's controller uses (its
+own estimate, which is also what it transmits); the range limits the avoidance term to
+agents within that distance, fading in over the range's outer 10 %.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from quadmanip.control.references import smoothstep
+from quadmanip.sim.faults.common import LRU, RANGE_FADE, STREAM_NOISE, counter_generator
+
+
+class SensingNoise:
+    """Gaussian noise on [p, φ, ṗ] (n, 9), a smooth (C²) pure function of time.
+
+    Independent N(0, 1) knots z_k, ``rate`` per second, from a counter-based generator of
+    (seed, k); between them a cubic B-spline Σ b_i z_i normalised by √(Σ b_i²), so the
+    noise is exactly N(0, σ²) at every instant, correlated over about 1/rate, and smooth
+    enough for a stiff ODE solver (kinks would make it restart at every knot).
+    """
+
+    def __init__(self, seed: int, n: int, sigma_p: float, sigma_a: float, sigma_v: float,
+                 rate: float) -> None:
+        self.seed, self.n, self.rate = seed, n, rate
+        self.scale = np.repeat(np.array([sigma_p, sigma_a, sigma_v], dtype=float), 3)
+        self._knot = LRU(self._draw)
+        # the noise at recent times: asked for several times per step (own estimate,
+        # kernel input, held messages from the same few instants)
+        self._recent: dict[float, np.ndarray] = {}
+
+    def _draw(self, k: int) -> np.ndarray:
+        z = counter_generator(self.seed, STREAM_NOISE, k).standard_normal((self.n, 9))
+        return z * self.scale
+
+    def __call__(self, t: float) -> np.ndarray:
+        """The noise (n, 9) at t (read-only: the same array for the same t)."""
+        hit = self._recent.get(t)
+        if hit is not None:
+            return hit
+        u = max(float(t), 0.0) * self.rate
+        k = int(math.floor(u))
+        w = u - k
+        w2, w3 = w * w, w * w * w
+        b = ((1.0 - w) ** 3 / 6.0, (3.0 * w3 - 6.0 * w2 + 4.0) / 6.0,
+             (-3.0 * w3 + 3.0 * w2 + 3.0 * w + 1.0) / 6.0, w3 / 6.0)
+        norm = math.sqrt(sum(c * c for c in b))
+        out = b[0] * self._knot(k - 1)
+        for i in range(1, 4):
+            out = out + b[i] * self._knot(k - 1 + i)
+        out = out / norm
+        out.setflags(write=False)
+        if len(self._recent) >= 64:
+            self._recent.clear()
+        self._recent[t] = out
+        return out
+
+
+def sense(noise: SensingNoise | None, t: float, q: np.ndarray,
+          qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(q, q̇) as the agents' own estimates: the truth plus the sensing noise at t."""
+    if noise is None:
+        return q, qd
+    z = noise(t)
+    q = q.copy()
+    qd = qd.copy()
+    q[:, 0:6] += z[:, 0:6]
+    qd[:, 0:3] += z[:, 6:9]
+    return q, qd
+
+
+def sense_state(noise: SensingNoise | None, t: float, x: np.ndarray, n_dof: int) -> np.ndarray:
+    """A whole state [q, q̇, …] (n, width) with the noise at t on p, φ and ṗ (a copy)."""
+    if noise is None:
+        return x
+    z = noise(t)
+    out = np.array(x, dtype=float, order="C")
+    out[:, 0:6] += z[:, 0:6]
+    out[:, n_dof : n_dof + 3] += z[:, 6:9]
+    return out
+
+
+def range_fade(d: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
+    """The detection factor f(d) of a sensing range ``reach`` (1 inside, 0 beyond, a
+    smoothstep over the outer 10 %) and df/dd, elementwise."""
+    width = RANGE_FADE * reach
+    f, slope = smoothstep((reach - np.asarray(d, dtype=float)) / width)
+    return f, -slope / width
