@@ -7,10 +7,11 @@ simulator gives it the logged samples chunk by chunk, each chunk as a partial
 of an in-memory run) with ``time`` unlimited, and every later one is appended with
 h5netcdf. The simulator then keeps only one chunk in memory, however long the run.
 
-The file is a hidden temporary beside the final ``trajectories.nc``; :func:`write_run`
-writes the run's final attributes into it and moves it into place with ``os.replace``,
-so readers still never see a half-written file. Until then the finished run's series are
-read back lazily (:class:`LazySeries`): the summary reads only what it needs.
+The file is a hidden temporary beside the final ``trajectories.nc``;
+:func:`quadmanip.runfolder.write_run` writes the run's final attributes into it and moves
+it into place with ``os.replace``, so readers still never see a half-written file. Until
+then the finished run's series are read back lazily (:class:`LazySeries`): the summary
+reads only what it needs.
 """
 
 from __future__ import annotations
