@@ -242,3 +242,12 @@ def test_fingerprint_is_the_sweep_not_its_execution_settings():
                   parse(text + "[repetitions]\ncount = 2\n"),
                   parse_sweep(BASE.replace("seed = 5", "seed = 6") + text, label="s.toml")):
         assert other.fingerprint != plain.fingerprint
+
+
+def test_a_huge_sweep_file_is_refused_before_it_is_read(tmp_path):
+    from quadmanip.scenario.limits import MAX_FILE_BYTES
+
+    big = tmp_path / "big.toml"
+    big.write_text('base = "example1"\n' + "#" * (MAX_FILE_BYTES + 1) + "\n")
+    with pytest.raises(QuadmanipInputError, match=r"big.toml: the file is .* over .* sweep file"):
+        load_sweep(big)

@@ -44,8 +44,8 @@ def _too_deep(what: str) -> str:
     )
 
 
-def check_file_size(label: str, path: Path) -> None:
-    """Refuse a file over :data:`MAX_FILE_BYTES` before reading it."""
+def check_file_size(label: str, path: Path, what: str = "scenario") -> None:
+    """Refuse a ``what`` file (scenario, sweep) over :data:`MAX_FILE_BYTES` before reading it."""
     try:
         size = path.stat().st_size
     except OSError:
@@ -53,7 +53,7 @@ def check_file_size(label: str, path: Path) -> None:
     if size > MAX_FILE_BYTES:
         raise QuadmanipInputError(one_line(
             f"{label}: the file is {size / 2**20:.1f} MB, over the {MAX_FILE_BYTES / 2**20:g} MB "
-            "a scenario may have (one is a few kB); give the scenario file itself"
+            f"a {what} file may have (one is a few kB); give the {what} file itself"
         ))
 
 

@@ -49,6 +49,7 @@ from typing import Any
 import numpy as np
 
 from quadmanip.errors import QuadmanipInputError, one_line
+from quadmanip.scenario.limits import check_file_size
 from quadmanip.sweep.axes import Axis, check_size, flatten_axes, grid, parse_axis
 from quadmanip.sweep.values import (
     canonical_json,
@@ -206,6 +207,7 @@ def _resolve_base(label: str, base: Any, where_dir: Path | None) -> tuple[str, s
     except (OSError, ValueError):  # a name too long for a path, a NUL in it
         is_file = False
     if is_file:
+        check_file_size(f"{label}: base", candidate)
         try:
             return "file", str(candidate.resolve()), candidate.read_text("utf-8")
         except (OSError, UnicodeDecodeError) as exc:
@@ -423,6 +425,7 @@ def load_sweep(path: str | Path) -> SweepSpec:
         except (OSError, ValueError):
             hint = "no such file"
         raise QuadmanipInputError(f"{label}: {hint}; give the path of a sweep .toml file")
+    check_file_size(label, p, what="sweep")
     try:
         text = p.read_text("utf-8")
     except (OSError, UnicodeDecodeError) as exc:

@@ -17,6 +17,8 @@ from typing import Any
 import numpy as np
 
 from quadmanip.errors import QuadmanipInputError, one_line
+from quadmanip.scenario.limits import MAX_DEPTH, deepest
+from quadmanip.scenario.limits import loads as bounded_loads
 
 __all__ = [
     "MAX_DEPTH",
@@ -35,8 +37,6 @@ __all__ = [
     "suggest_key",
 ]
 
-#: Tables and arrays a sweep file (or its base scenario) may nest; far above any real use.
-MAX_DEPTH = 32
 #: Runs one sweep file may have: a bigger campaign is several sweep files (or folders).
 MAX_RUNS = 100_000
 
@@ -131,33 +131,26 @@ def flatten_table(table: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
 
 def check_depth(label: str, raw: Any, where: str = "") -> None:
     """Refuse tables and arrays nested more than :data:`MAX_DEPTH` deep (no recursion)."""
-    stack: list[tuple[Any, int, tuple[Any, ...]]] = [(raw, 0, ())]
-    while stack:
-        value, depth, path = stack.pop()
-        if isinstance(value, Mapping):
-            children: Iterable[tuple[Any, Any]] = value.items()
-        elif isinstance(value, list):
-            children = enumerate(value)
-        else:
-            continue
-        if depth > MAX_DEPTH:
-            shown = _dotted(path)
-            shown = shown if len(shown) <= 60 else shown[:57] + "..."
-            raise spec_error(label, " ".join(x for x in (where, shown) if x),
-                       f"tables or arrays nested more than {MAX_DEPTH} deep; write the "
-                       "sweep with dotted keys (\"graph.weight\" = [...]), a few levels at most")
-        stack.extend((child, depth + 1, (*path, key)) for key, child in children)
+    path = deepest(raw, MAX_DEPTH)
+    if path is not None:
+        shown = _dotted(path)
+        shown = shown if len(shown) <= 60 else shown[:57] + "..."
+        raise spec_error(label, " ".join(x for x in (where, shown) if x),
+                   f"tables or arrays nested more than {MAX_DEPTH} deep; write the "
+                   "sweep with dotted keys (\"graph.weight\" = [...]), a few levels at most")
 
 
 def load_toml(label: str, text: str, where: str = "") -> dict[str, Any]:
-    """``tomllib.loads`` with its errors (and a too deep nesting) as one line."""
+    """TOML text as a table, refusing bad syntax and too deep nesting in one line.
+
+    The nesting is found before the parser recurses (quadmanip.scenario.limits.loads, the
+    scenario loader's own reader), then again after it ([a.a.a…] headers nest without
+    brackets).
+    """
     try:
-        raw = tomllib.loads(text)
+        raw = bounded_loads(text, f"{label}: {where}" if where else label, lines=True)
     except tomllib.TOMLDecodeError as exc:
         raise spec_error(label, where, f"not valid TOML: {exc}; fix the syntax there") from None
-    except RecursionError:
-        raise spec_error(label, where, "tables or arrays nested hundreds deep, more than the "
-                   f"TOML reader takes; a sweep needs at most {MAX_DEPTH} levels") from None
     check_depth(label, raw, where)
     return raw
 
