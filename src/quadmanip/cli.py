@@ -59,9 +59,15 @@ def _load(args: argparse.Namespace) -> Any:
         overrides["duration"] = args.duration
     if getattr(args, "log_every", None) is not None:
         overrides["output.sample_dt"] = args.log_every
+    plugins = getattr(args, "plugin", None) or []
+    if plugins:
+        from quadmanip.registry import load_plugin
+
+        for path in plugins:  # first, so their names are valid choices (and errors name them)
+            load_plugin(path, field="--plugin")
     return load_scenario(
         args.scenario, overrides=overrides or None, strict=args.strict,
-        agents=getattr(args, "agents", None),
+        agents=getattr(args, "agents", None), plugins=plugins,
     )
 
 
@@ -313,6 +319,9 @@ def build_parser() -> argparse.ArgumentParser:
         )
         p.add_argument("--agents", type=int, metavar="N",
                        help="team size of a generated scenario (swarm)")
+        p.add_argument("--plugin", action="append", metavar="FILE",
+                       help="a Python file that registers parts (a topology, …), loaded "
+                       "before the scenario; repeatable (docs/extending.md)")
 
     run = sub.add_parser("run", help="simulate a scenario and write its results")
     scenario_args(run)

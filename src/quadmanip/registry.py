@@ -42,6 +42,7 @@ T = TypeVar("T")
 
 _PARTS: dict[str, dict[str, Any]] = {kind: {} for kind in KINDS}
 _ORIGIN: dict[tuple[str, str], str] = {}
+_PLUGIN_PREFIX = "quadmanip_plugin_"
 
 
 class PluginError(QuadmanipInputError):
@@ -75,14 +76,35 @@ def register(kind: str, name: str) -> Callable[[T], T]:
         previous = _ORIGIN.get((kind, name))
         if previous is not None and previous != origin:
             raise PluginError(
-                f"registry: {kind} {name!r} is already registered by {previous}; "
-                f"{origin} must choose another name"
+                f"registry: {kind} {name!r} is already registered by {_shown(previous)}; "
+                f"{_shown(origin)} must choose another name"
             )
         parts[name] = obj
         _ORIGIN[(kind, name)] = origin
         return obj
 
     return add
+
+
+def _shown(module: str) -> str:
+    """A registering module as a user knows it: a plugin's file, else the module's name."""
+    file = getattr(sys.modules.get(module), "__file__", None)
+    return one_line(str(file)) if module.startswith(_PLUGIN_PREFIX) and file else module
+
+
+def plugin_file(kind: str, name: str) -> Path | None:
+    """The file of the plugin that registered ``name`` of ``kind`` (None: a built-in)."""
+    _check_kind(kind)
+    origin = _ORIGIN.get((kind, name), "")
+    file = getattr(sys.modules.get(origin), "__file__", None)
+    return Path(file) if origin.startswith(_PLUGIN_PREFIX) and file else None
+
+
+def describe_failure(exc: BaseException, file: Path | None) -> str:
+    """``exc`` in one line, with the line of ``file`` (a plugin) where it was raised."""
+    line = _line_in(exc, file) if file is not None else None
+    where = f" (at {one_line(str(file))}:{line})" if line else ""
+    return f"{type(exc).__name__}: {one_line(str(exc))}{where}"
 
 
 def names(kind: str) -> list[str]:
@@ -124,7 +146,7 @@ def load_plugin(path: str | Path, field: str = "plugins") -> str:
     if not file.is_file():
         raise PluginError(f"{field}: no such plugin file {shown}")
     resolved = file.resolve()
-    module_name = "quadmanip_plugin_" + hashlib.sha256(str(resolved).encode()).hexdigest()[:12]
+    module_name = _PLUGIN_PREFIX + hashlib.sha256(str(resolved).encode()).hexdigest()[:12]
     if module_name in sys.modules:
         return module_name
     spec = importlib.util.spec_from_file_location(module_name, resolved)

@@ -59,9 +59,7 @@ CASES = {
         GOOD + "[faults.actuators]\nthrust_min = 5.0\nthrust_max = 1.0\n",
         "faults.actuators.thrust_min",
     ),
-    "fast backend, full law": (
-        GOOD + '[control]\nlaw = "full"\n[solver]\nbackend = "fast"\n', "solver.backend"
-    ),
+    "unknown law": (GOOD + '[control]\nlaw = "pd"\n', "control.law"),
 }
 
 

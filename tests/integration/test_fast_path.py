@@ -110,7 +110,7 @@ def test_short_example1_run_matches_the_reference() -> None:
         ref = simulate(load_scenario(
             "example1", overrides={**TIGHT, "duration": 0.4, "solver.backend": "reference"}
         ))
-    assert fast.extra["backend"] == "fast" and ref.extra["backend"] == "reference"
+    assert fast.extra["backend"] == "compiled" and ref.extra["backend"] == "reference"
     assert fast.status == ref.status == "completed"
     np.testing.assert_array_equal(fast.time, ref.time)
     assert np.abs(fast.q - ref.q).max() < 1e-9
@@ -127,7 +127,7 @@ def test_sampled_run_matches_the_reference() -> None:
         ref = simulate(load_scenario(
             "swarm", overrides={**overrides, "solver.backend": "reference"}, agents=6
         ))
-    assert fast.extra["backend"] == "fast" and ref.extra["backend"] == "reference"
+    assert fast.extra["backend"] == "compiled" and ref.extra["backend"] == "reference"
     assert fast.steps == ref.steps == 300 and fast.rhs_evaluations == ref.rhs_evaluations
     np.testing.assert_array_equal(fast.time, ref.time)
     for a, b in [(fast.q, ref.q), (fast.qd, ref.qd), (fast.rotor_thrusts, ref.rotor_thrusts),
@@ -148,18 +148,25 @@ def test_sparse_graphs_equal_the_dense_ones(topology: str, k: int | None) -> Non
     np.testing.assert_array_equal(sparse.toarray(), dense.adjacency)
 
 
-def test_backend_choice() -> None:
+def test_backend_choice(monkeypatch) -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
+        # every registered law is compiled (issue 11): the full law runs fast too
         full = load_scenario("example1", overrides={"duration": 0.05, "control.law": "full"})
-        assert simulate(full).extra["backend"] == "reference"  # not supported: falls back
-        with pytest.raises(QuadmanipInputError, match="backend"):  # refused at load or run
-            simulate(load_scenario("example1", overrides={
-                "duration": 0.05, "control.law": "full", "solver.backend": "fast"}))
+        assert simulate(full).extra["backend"] == "compiled"
+        forced = load_scenario("example1", overrides={
+            "duration": 0.05, "control.law": "full", "solver.backend": "reference"})
+        assert simulate(forced).extra["backend"] == "reference"
+        with monkeypatch.context() as patch:  # no compiler: "auto" falls back, "fast" refused
+            patch.setenv("QUADMANIP_NO_COMPILE", "1")
+            assert simulate(full).extra["backend"] == "reference"
+            with pytest.raises(QuadmanipInputError, match="backend"):  # at load or run
+                simulate(load_scenario("example1", overrides={
+                    "duration": 0.05, "control.law": "full", "solver.backend": "fast"}))
         # faults are stages of the fast path (issue 11): no fallback for them
         faults = load_scenario("example1", overrides={
             "duration": 0.05, "faults.message_delay": 0.01})
-        assert simulate(faults).extra["backend"] == "fast"
+        assert simulate(faults).extra["backend"] == "compiled"
 
 
 def test_swarm_scenario_family() -> None:

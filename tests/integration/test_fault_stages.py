@@ -97,7 +97,7 @@ def test_continuous_fault_runs_agree_with_the_reference(kind: str, nominal: dict
     base = BASES[base_name]
     fast = _run(base, 1.0, {**TIGHT, **faults})
     ref = _run(base, 1.0, {**TIGHT, **faults, "solver.backend": "reference"})
-    assert fast.extra["backend"] == "fast" and ref.extra["backend"] == "reference"
+    assert fast.extra["backend"] == "compiled" and ref.extra["backend"] == "reference"
     assert fast.status == ref.status == "completed"
     np.testing.assert_array_equal(fast.time, ref.time)
     scale = np.abs(ref.q[-1]).max()
@@ -161,7 +161,7 @@ def test_sampled_fault_runs_equal_the_reference_to_round_off(kind: str) -> None:
     fast = _run({}, 0.4, faults, "swarm", agents=6)
     ref = _run({}, 0.4, {**faults, "solver.backend": "reference"}, "swarm", agents=6)
     plain = _run({}, 0.4, {}, "swarm", agents=6)
-    assert fast.extra["backend"] == "fast" and ref.extra["backend"] == "reference"
+    assert fast.extra["backend"] == "compiled" and ref.extra["backend"] == "reference"
     assert fast.steps == ref.steps == 400 and fast.status == ref.status == "completed"
     for a, b in [(fast.q, ref.q), (fast.qd, ref.qd), (fast.rotor_thrusts, ref.rotor_thrusts),
                  (fast.joint_torques, ref.joint_torques),

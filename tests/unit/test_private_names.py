@@ -15,16 +15,8 @@ SRC = Path(__file__).resolve().parents[2] / "src" / "quadmanip"
 #: Left inside the simulator core, which is being rewritten (issue 11, "clean layers");
 #: (importing file, module, name). Delete an entry with its import: this list only shrinks.
 LEFT_IN_SIM = {
-    ("sim/fast/build.py", "quadmanip.model.compiled", "_compiler"),
     ("sim/fast/native.py", "quadmanip.model.compiled", "_compiler"),
     ("sim/faults/philox.py", "quadmanip.model.compiled", "_compiler"),
-    ("sim/faults/wind.py", "quadmanip.model.robot", "_Batched"),
-    ("sim/fast/run.py", "quadmanip.sim.integrate", "_RK4"),
-    ("sim/fast/run.py", "quadmanip.sim.integrate", "_ScipyStepper"),
-    ("sim/fast/run.py", "quadmanip.sim.integrate", "_Stepper"),
-    ("sim/fast/run.py", "quadmanip.sim.integrate", "_first_bad_time"),
-    ("sim/fast/run.py", "quadmanip.sim.integrate", "_sample_times"),
-    ("sim/fast/simulate.py", "quadmanip.sim.integrate", "_sample_times"),
 }
 
 

@@ -164,13 +164,14 @@ def test_check_and_run_refuse_inverted_fault_limits_alike(good):
     assert "faults.actuators.thrust_max (override)" in msg and "the robot's" in msg
 
 
-def test_check_and_run_refuse_the_fast_backend_alike(good):
+def test_check_and_run_refuse_the_fast_backend_alike(good, monkeypatch):
     from quadmanip import simulate
 
+    monkeypatch.setenv("QUADMANIP_NO_COMPILE", "1")  # every law compiles (issue 11): no C
     bad = {"control.law": "full", "solver.backend": "fast"}
     msg = error(good, bad)
     assert "solver.backend (override): 'fast' cannot run this scenario" in msg
-    assert "control.law = 'full'" in msg
+    assert "no C compiler" in msg
     raw = apply_overrides(tomllib.loads(GOOD), bad)
     with pytest.raises(QuadmanipInputError, match="^solver.backend: 'fast' cannot run"):
         simulate(Scenario.model_validate(raw))

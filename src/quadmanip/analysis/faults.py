@@ -105,6 +105,13 @@ def fault_summary(result: Any, summary: dict[str, Any]) -> dict[str, Any]:
                  "centroid_drift": summary.get("formation_centroid_drift")}
         entry.update(extra.get("wind", {}))
         active.append(entry)
+    if cfg.disturbance.kind != "wind":  # a registered disturbance of a plugin's
+        d = cfg.disturbance
+        entry = {"type": "disturbance", "kind": d.kind, "options": dict(d.options),
+                 "drag": cfg.wind.drag.model_dump(),
+                 "centroid_drift": summary.get("formation_centroid_drift")}
+        entry.update(extra.get("disturbance", {}))
+        active.append(entry)
     if cfg.actuators.active:
         a = cfg.actuators
         active.append({"type": "actuator_limits", "thrust_min": a.thrust_min,

@@ -15,6 +15,9 @@ Definitions (positions are the quadrotor centres of mass, eq. 7):
 * collisions: distinct episodes, per pair, of distance ≤ r (the safe distance), from the
   logged samples and from the run's ``collision`` events (an event inside, or one sample
   next to, a logged episode of the same pair is the same episode).
+* backend: what computed the run, from ``result.extra["backend"]``: "compiled" (the fast
+  path's C kernels) or "reference" (the numpy reference path, which also runs where no C
+  compiler is found); None for a Result that does not say.
 """
 
 from __future__ import annotations
@@ -288,6 +291,13 @@ def collision_episodes(result: Any) -> list[dict[str, Any]]:
 
 
 # ----------------------------------------------------------------- summary
+def _backend(result: Any) -> str | None:
+    """Which backend ran (``extra["backend"]``), as a string, or None."""
+    extra = getattr(result, "extra", None)
+    value = extra.get("backend") if isinstance(extra, dict) else None
+    return None if value is None else str(value)
+
+
 def summarize(result: Any) -> dict[str, Any]:
     """The run's headline numbers (see the module docstring for the definitions)."""
     time = np.asarray(result.time, dtype=float)
@@ -344,6 +354,7 @@ def summarize(result: Any) -> dict[str, Any]:
 
     summary = {
         "status": str(result.status),
+        "backend": _backend(result),
         "sim_time": plain_float(time[-1]) if logged else None,
         "wall_time": plain_float(result.wall_time),
         "steps": int(result.steps),

@@ -35,7 +35,7 @@ KDTREE_MIN_AGENTS = 64
 _METHODS = ("auto", "all_pairs", "kdtree")
 
 
-def _check_radii(R: float, r: float) -> tuple[float, float]:
+def check_radii(R: float, r: float) -> tuple[float, float]:
     """Validate R > r > 0 (eqs. 40-41)."""
     try:
         r_f = float(r)
@@ -92,7 +92,7 @@ def potential(d2: np.ndarray | float, R: float, r: float) -> np.ndarray:
 
     Literal: 0 for d ≥ R, +inf at d = r (the limit from above), and 0 for d < r.
     """
-    R, r = _check_radii(R, r)
+    R, r = check_radii(R, r)
     d2 = np.asarray(d2, dtype=float)
     R2, r2 = R * R, r * r
     inside = (d2 > r2) & (d2 < R2)
@@ -107,13 +107,29 @@ def pair_gradient_coefficient(d2: np.ndarray | float, R: float, r: float) -> np.
     c = 4 (R² − r²)(d² − R²)/(d² − r²)³ for r < d < R (negative: −∂V pushes apart), else 0;
     0 also at d = r where (43) is "not defined" (errata 8: check collisions separately).
     """
-    R, r = _check_radii(R, r)
-    d2 = np.asarray(d2, dtype=float)
-    R2, r2 = R * R, r * r
+    R, r = check_radii(R, r)
+    return coefficient_and_slope(np.asarray(d2, dtype=float), R * R, r * r)[0]
+
+
+def coefficient_and_slope(
+    d2: np.ndarray, R2: float, r2: float, slope: bool = False
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """(c, dc/d(d²)) of eq. (43) from squared distances, for R² > r² > 0 already checked.
+
+    The one implementation of the potential's pair terms: :func:`pair_gradient_coefficient`,
+    the reference path and the fast path's built-in safety filter "apf"
+    (:mod:`quadmanip.control.safety.apf`, its Hessian blocks c I + 2 c' d dᵀ included) all
+    call it. ``slope`` False: the second entry is None. No checks: an inner loop.
+    """
     inside = (d2 > r2) & (d2 < R2)
-    safe = np.where(inside, d2, 0.5 * (R2 + r2))
+    safe = np.where(inside, d2, 0.5 * (R2 + r2))  # avoid 0/0 outside the band
     den = safe - r2
-    return np.where(inside, 4.0 * (R2 - r2) * (safe - R2) / (den * den * den), 0.0)
+    den3 = den * den * den
+    c = np.where(inside, 4.0 * (R2 - r2) * (safe - R2) / den3, 0.0)
+    if not slope:
+        return c, None
+    dc = np.where(inside, 4.0 * (R2 - r2) * (3.0 * R2 - 2.0 * safe - r2) / (den3 * den), 0.0)
+    return c, dc
 
 
 def _pairs_all(p: np.ndarray, R2: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -157,7 +173,7 @@ def avoidance_gradient(
     positions: np.ndarray, R: float, r: float, method: Method = "auto"
 ) -> np.ndarray:
     """∇_i = Σ_{j≠i} ∂V_ij/∂p_i (eqs. 43, 45) for all agents; (n, 3) from (n, 3)."""
-    R, r = _check_radii(R, r)
+    R, r = check_radii(R, r)
     p = _check_positions(positions)
     n = p.shape[0]
     if not _use_kdtree(n, method):
@@ -175,7 +191,7 @@ def avoidance_gradient(
 
 def total_potential(positions: np.ndarray, R: float, r: float, method: Method = "auto") -> float:
     """Σ_{i<j} V_ij of eq. (42); +inf if some pair sits exactly at d = r."""
-    R, r = _check_radii(R, r)
+    R, r = check_radii(R, r)
     p = _check_positions(positions)
     if _use_kdtree(p.shape[0], method):
         _, _, d2 = _pairs_kdtree(p, R)
@@ -186,7 +202,7 @@ def total_potential(positions: np.ndarray, R: float, r: float, method: Method = 
 
 def make_apf(R: float, r: float, method: Method = "auto") -> Callable[[np.ndarray], np.ndarray]:
     """Pure callable positions (n, 3) -> Σ_j ∂V_ij/∂p_i (n, 3), eq. (43); R, r checked once."""
-    R, r = _check_radii(R, r)
+    R, r = check_radii(R, r)
     _use_kdtree(0, method)
 
     def apf_gradient(positions: np.ndarray) -> np.ndarray:

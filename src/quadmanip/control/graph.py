@@ -5,22 +5,39 @@ that enters the consensus terms of eq. (45) (graphs G_A and G_B) and the Laplaci
 L = D − A used in eq. (46). The paper only names the topology of its examples, a two-way
 ring (Fig. 3b); the weights a_ij, b_ij are never given (errata item 12), so every factory
 takes the weight explicitly.
+
+The graphs themselves are built once, sparse, by the topologies of
+:mod:`quadmanip.control.topology` (the registered ones included: :func:`make_graph` takes
+any registered name); a :class:`Graph` is their dense view for the reference path.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 from scipy.sparse.csgraph import connected_components
-from scipy.spatial import cKDTree
 
+from quadmanip import registry
+from quadmanip.control.topology import (
+    Complete,
+    KNearest,
+    Path,
+    Ring,
+    Star,
+    Topology,
+    adjacency_of,
+    make_topology,
+    validated,
+)
 from quadmanip.errors import QuadmanipInputError
 
+#: The built-in topologies; ``quadmanip.registry.names("topology")`` adds the plugins'.
 TOPOLOGIES = ("ring", "complete", "path", "star", "k_nearest", "custom")
-_SYMMETRY_TOL = 1e-12
+_ALIASES = {"knn": "k_nearest", "adjacency": "custom"}
 
 
 def _check_n(n: object, name: str = "graph.n") -> int:
@@ -29,70 +46,15 @@ def _check_n(n: object, name: str = "graph.n") -> int:
     return int(n)
 
 
-def _check_weight(weight: object, name: str = "graph.weight") -> float:
-    try:
-        w = float(weight)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise QuadmanipInputError(
-            f"{name}: must be a finite number > 0 (edge weight a_ij), got {weight!r}"
-        ) from None
-    if not np.isfinite(w) or w <= 0.0:
-        raise QuadmanipInputError(
-            f"{name}: must be a finite number > 0 (edge weight a_ij), got {weight!r}"
-        )
-    return w
-
-
-def _fmt(x: float) -> str:
-    return f"{x:.6g}"
-
-
 def _validated_adjacency(matrix: object) -> np.ndarray:
     """Check a weighted adjacency (Sec. 2.1) and return it as a read-only float array."""
-    try:
-        a = np.array(matrix, dtype=float)
-    except (TypeError, ValueError):
-        raise QuadmanipInputError(
-            "graph.adjacency: must be a square matrix of numbers, got an object numpy "
-            "cannot read as floats; pass a list of equal-length rows"
-        ) from None
-    if a.ndim != 2 or a.shape[0] != a.shape[1] or a.shape[0] < 1:
-        raise QuadmanipInputError(
-            f"graph.adjacency: must be a square n x n matrix with n >= 1, got shape {a.shape}; "
-            "give one row and one column per agent"
-        )
-    bad = np.argwhere(~np.isfinite(a))
-    if bad.size:
-        i, j = (int(v) for v in bad[0])
-        raise QuadmanipInputError(
-            f"graph.adjacency: entries must be finite; entry ({i}, {j}) is {a[i, j]}; "
-            "use 0 for no edge"
-        )
-    neg = np.argwhere(a < 0.0)
-    if neg.size:
-        i, j = (int(v) for v in neg[0])
-        raise QuadmanipInputError(
-            f"graph.adjacency: must be non-negative; entry ({i}, {j}) is {_fmt(a[i, j])}; "
-            "use 0 for no edge and a positive weight for an edge"
-        )
-    diag = np.flatnonzero(np.diag(a) != 0.0)
-    if diag.size:
-        i = int(diag[0])
-        raise QuadmanipInputError(
-            f"graph.adjacency: diagonal must be zero (no self-loops); entry ({i}, {i}) is "
-            f"{_fmt(a[i, i])}; set it to 0"
-        )
-    scale = max(1.0, float(np.max(a)))
-    asym = np.argwhere(np.abs(a - a.T) > _SYMMETRY_TOL * scale)
-    if asym.size:
-        i, j = (int(v) for v in asym[0])
-        raise QuadmanipInputError(
-            f"graph.adjacency: must be symmetric (undirected graph); entry ({i}, {j}) is "
-            f"{_fmt(a[i, j])} but ({j}, {i}) is {_fmt(a[j, i])}; make a_ij = a_ji"
-        )
-    a = 0.5 * (a + a.T)  # remove round-off asymmetry below tolerance
-    a.setflags(write=False)
-    return a
+    dense = validated(matrix).toarray()
+    dense.setflags(write=False)
+    return dense
+
+
+def _dense(topology: Topology, positions: np.ndarray) -> Graph:
+    return Graph(adjacency_of(topology, positions).toarray())
 
 
 @dataclass(frozen=True, eq=False)
@@ -182,77 +144,34 @@ class Graph:
         return cls(np.asarray(matrix))
 
     @classmethod
+    def of(cls, topology: Topology, positions: object) -> Graph:
+        """The dense graph of any :class:`~quadmanip.control.topology.Topology` at ``positions``."""
+        return _dense(topology, np.asarray(positions, dtype=float))
+
+    @classmethod
     def ring(cls, n: int, weight: float) -> Graph:
         """Two-way ring i ↔ i±1 (mod n), the paper's Fig. 3b; one edge for n = 2."""
-        n, w = _check_n(n), _check_weight(weight)
-        a = np.zeros((n, n))
-        if n >= 2:
-            idx = np.arange(n)
-            a[idx, (idx + 1) % n] = w
-            a[(idx + 1) % n, idx] = w
-        return cls(a)
+        return _dense(Ring(weight), np.zeros((_check_n(n), 3)))
 
     @classmethod
     def complete(cls, n: int, weight: float) -> Graph:
         """Every pair connected."""
-        n, w = _check_n(n), _check_weight(weight)
-        return cls(w * (np.ones((n, n)) - np.eye(n)))
+        return _dense(Complete(weight), np.zeros((_check_n(n), 3)))
 
     @classmethod
     def path(cls, n: int, weight: float) -> Graph:
         """Chain 0 – 1 – … – n−1."""
-        n, w = _check_n(n), _check_weight(weight)
-        a = np.zeros((n, n))
-        idx = np.arange(n - 1)
-        a[idx, idx + 1] = w
-        a[idx + 1, idx] = w
-        return cls(a)
+        return _dense(Path(weight), np.zeros((_check_n(n), 3)))
 
     @classmethod
     def star(cls, n: int, weight: float, center: int = 0) -> Graph:
         """Every agent connected to ``center`` only."""
-        n, w = _check_n(n), _check_weight(weight)
-        if (
-            isinstance(center, bool)
-            or not isinstance(center, int | np.integer)
-            or not (0 <= center < n)
-        ):
-            raise QuadmanipInputError(
-                f"graph.center: must be an agent index in [0, {n - 1}], got {center!r}"
-            )
-        a = np.zeros((n, n))
-        a[center, :] = w
-        a[:, center] = w
-        a[center, center] = 0.0
-        return cls(a)
+        return _dense(Star(weight, center), np.zeros((_check_n(n), 3)))
 
     @classmethod
     def k_nearest(cls, positions: object, k: int, weight: float) -> Graph:
         """Symmetrised k-nearest-neighbour graph: i ~ j if either is among the other's k."""
-        w = _check_weight(weight)
-        p = np.asarray(positions, dtype=float)
-        if p.ndim != 2 or p.shape[0] < 1 or not np.all(np.isfinite(p)):
-            raise QuadmanipInputError(
-                f"graph.positions: must be a finite (n, dim) array, one row per agent, "
-                f"got shape {p.shape}"
-            )
-        n = p.shape[0]
-        if isinstance(k, bool) or not isinstance(k, int | np.integer) or not 1 <= k <= n - 1:
-            raise QuadmanipInputError(
-                f"graph.k: must be an integer in [1, {n - 1}] (1 to n - 1 neighbours), got {k!r}"
-            )
-        k = int(k)
-        _, idx = cKDTree(p).query(p, k=k + 1)
-        idx = np.asarray(idx).reshape(n, k + 1)
-        keep = idx != np.arange(n)[:, None]
-        # With coincident points a row may not list itself; then drop its farthest hit.
-        keep[keep.all(axis=1), -1] = False
-        rows = np.repeat(np.arange(n), k)
-        cols = idx[keep]
-        a = np.zeros((n, n))
-        a[rows, cols] = w
-        a = np.maximum(a, a.T)
-        return cls(a)
+        return _dense(KNearest(weight, k), np.asarray(positions, dtype=float))
 
 
 def make_graph(
@@ -262,41 +181,28 @@ def make_graph(
     adjacency: object | None = None,
     positions: object | None = None,
     k: int | None = None,
+    options: Mapping[str, Any] | None = None,
 ) -> Graph:
-    """Build a :class:`Graph` by name: one of :data:`TOPOLOGIES` (weights per errata 12)."""
-    name = str(topology).strip().lower().replace("-", "_")
-    name = {"knn": "k_nearest", "adjacency": "custom"}.get(name, name)
-    if name not in TOPOLOGIES:
-        raise QuadmanipInputError(
-            f"graph.topology: unknown topology {topology!r}; choose one of {', '.join(TOPOLOGIES)}"
-        )
+    """Build a :class:`Graph` by registered name (:data:`TOPOLOGIES` and the plugins').
+
+    ``positions`` (n, 3) are needed by topologies that look at them (k_nearest); the
+    others get n agents at the origin. Weights per errata 12.
+    """
+    name = str(topology).strip()
+    if name not in registry.names("topology"):
+        key = name.lower().replace("-", "_")
+        name = _ALIASES.get(key, key) if key in TOPOLOGIES or key in _ALIASES else name
     n = _check_n(n)
-    if name == "custom":
-        if adjacency is None:
-            raise QuadmanipInputError(
-                "graph.adjacency: required for topology 'custom'; give an n x n matrix"
-            )
-        g = Graph.from_adjacency(adjacency)
-        if g.n != n:
-            raise QuadmanipInputError(
-                f"graph.adjacency: is {g.n} x {g.n} but n = {n}; give one row per agent"
-            )
-        return g
-    if name == "k_nearest":
-        if positions is None or k is None:
-            raise QuadmanipInputError(
-                "graph.positions/graph.k: both required for topology 'k_nearest'"
-            )
-        g = Graph.k_nearest(positions, k, weight)
-        if g.n != n:
-            raise QuadmanipInputError(
-                f"graph.positions: has {g.n} rows but n = {n}; give one row per agent"
-            )
-        return g
-    factory = {
-        "ring": Graph.ring,
-        "complete": Graph.complete,
-        "path": Graph.path,
-        "star": Graph.star,
-    }[name]
-    return factory(n, weight)
+    if name == "k_nearest" and (positions is None or k is None):
+        raise QuadmanipInputError("graph.positions/graph.k: both required for topology 'k_nearest'")
+    if name == "custom" and adjacency is None:
+        raise QuadmanipInputError(
+            "graph.adjacency: required for topology 'custom'; give an n x n matrix"
+        )
+    topo = make_topology(name, weight, k=k, adjacency=adjacency, options=options)
+    where = np.zeros((n, 3)) if positions is None else np.asarray(positions, dtype=float)
+    if where.ndim == 2 and where.shape[0] != n:
+        raise QuadmanipInputError(
+            f"graph.positions: has {where.shape[0]} rows but n = {n}; give one row per agent"
+        )
+    return _dense(topo, where)

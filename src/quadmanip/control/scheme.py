@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from quadmanip.control.attitude import attitude_torque, desired_attitude, sliding_reference
+from quadmanip.control.data import ControlOutput, Gains
 from quadmanip.control.manipulator import arm_torque
 from quadmanip.control.position import (
     consensus_force,
@@ -21,27 +22,6 @@ from quadmanip.control.position import (
     velocity_consensus_force,
 )
 from quadmanip.control.references import JointReference, SoftStart
-
-
-@dataclass(frozen=True)
-class Gains:
-    """Diagonal gains: K_p, K_φ, Λ_φ (3 each) and K¹_α, K²_α, Λ_α (p each)."""
-
-    k_p: np.ndarray
-    k_phi: np.ndarray
-    lambda_phi: np.ndarray
-    k_alpha1: np.ndarray
-    k_alpha2: np.ndarray
-    lambda_alpha: np.ndarray
-
-
-@dataclass
-class ControlOutput:
-    """What the controller asks for at one instant, for every agent."""
-
-    u: np.ndarray  # (n, n_dof) desired generalised force [u_f; u_τ; u_α]
-    euler_desired: np.ndarray  # (n, 3)
-    joint_targets: np.ndarray  # (n, p)
 
 
 @dataclass

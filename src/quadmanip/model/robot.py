@@ -91,11 +91,6 @@ class Batched:
         return results
 
 
-#: The old name, still imported by quadmanip.sim.faults.wind (issue 11 renames it there:
-#: import Batched instead, then delete this line).
-_Batched = Batched
-
-
 class AerialManipulator:
     """A quadrotor with a p-joint arm (and optional component): M, C, G of eqs. (22)-(32).
 

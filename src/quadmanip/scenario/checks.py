@@ -48,6 +48,38 @@ def check_avoidance(scn: Scenario) -> None:
         )
 
 
+def check_parts(scn: Scenario) -> None:
+    """The safety filter and the disturbance the scenario names, built once: a bad option
+    or a plugin's failing factory is refused now, not by ``run``."""
+    from quadmanip.control.safety import make_filter
+    from quadmanip.sim.faults.disturbance import make_disturbance
+
+    av, faults = scn.avoidance, scn.faults
+    kind = faults.disturbance.kind
+    if kind == "wind" and faults.disturbance.options:
+        raise ScenarioError(
+            "faults.disturbance.options",
+            "the built-in wind takes its settings from [faults.wind]; remove options, or "
+            "set faults.disturbance.kind to a disturbance that takes them")
+    wind = faults.wind
+    if kind != "wind" and wind.active:
+        which = ("velocity" if any(wind.velocity) else "gusts" if wind.gusts
+                 else "turbulence.intensity")
+        raise ScenarioError(
+            f"faults.wind.{which}",
+            f"sets the built-in wind, but faults.disturbance.kind = '{kind}' replaces it; "
+            "set kind = 'wind', or leave the wind at rest ([faults.wind.drag] still gives "
+            "the bodies' drag)")
+    try:
+        if av.enabled:
+            make_filter(av.kind, av.detection_radius, av.safe_distance, av.options)
+        if kind != "wind":
+            make_disturbance(faults, scn.seed if faults.seed is None else faults.seed)
+    except QuadmanipInputError as exc:
+        head, sep, detail = str(exc).partition(": ")
+        raise ScenarioError(head, detail) if sep else exc from None
+
+
 def check_agents(scn: Scenario, n_joints: int, robot_name: str) -> None:
     for i, agent in enumerate(scn.agents):
         for field in ("joints", "joint_target"):
@@ -92,95 +124,92 @@ def check_agents(scn: Scenario, n_joints: int, robot_name: str) -> None:
 
 
 def check_graph(scn: Scenario, field: str, cfg: GraphConfig) -> None:
+    """The graph ``field`` is the registered topology's, with its options, and connected."""
+    from scipy.sparse.csgraph import connected_components
+
+    from quadmanip.control.topology import adjacency_of, make_topology, parameters, takers
+
     n = scn.n_agents
-    if cfg.topology == "custom":
-        adj = cfg.adjacency
-        if adj is None:
+    params = parameters(cfg.topology)  # a registered name: the schema checked it
+    fixes = {"adjacency": f"give an {n} x {n} matrix of weights, one row per agent",
+             "k": f"give an integer in 1..{max(1, n - 1)}"}
+    for key, fix in fixes.items():
+        given = getattr(cfg, key) is not None
+        if params.get(key) and not given:
             raise ScenarioError(
-                f"{field}.adjacency",
-                f"is required when topology = 'custom'; give an {n} x {n} matrix of weights, "
-                "one row per agent",
-            )
-        rows = len(adj)
-        widths = sorted({len(row) for row in adj})
-        if rows != n or widths != [n]:
-            size = (
-                f"{rows} x {widths[0]}" if len(widths) == 1 else f"{rows} rows of lengths {widths}"
-            )
-            extra = max([rows, *widths])
-            ghost = (
-                f": indices {n}..{extra - 1} name agents that don't exist" if extra > n else ""
-            )
+                f"{field}.{key}", f"is required when topology = '{cfg.topology}'; {fix}")
+        if given and key not in params:
+            users = " or ".join(f"'{u}'" for u in takers(key))
             raise ScenarioError(
-                f"{field}.adjacency",
-                f"is {size} but the scenario has {n} agents (0..{n - 1}){ghost}; give an "
-                f"{n} x {n} matrix, one row and column per agent",
+                f"{field}.{key}",
+                f"is given but topology = '{cfg.topology}' does not use it; "
+                + (f"set topology = {users} to use it, or " if users else "") + f"remove {key}",
             )
-    elif cfg.adjacency is not None:
-        raise ScenarioError(
-            f"{field}.adjacency",
-            f"is given but topology = '{cfg.topology}' does not use it; set topology = "
-            "'custom' to use it, or remove adjacency",
-        )
-    if cfg.topology == "k_nearest":
-        if cfg.k is None:
-            raise ScenarioError(
-                f"{field}.k",
-                f"is required when topology = 'k_nearest'; give an integer in 1..{max(1, n - 1)}",
-            )
-    elif cfg.k is not None:
-        raise ScenarioError(
-            f"{field}.k",
-            f"is given but topology = '{cfg.topology}' does not use it; set topology = "
-            "'k_nearest' to use it, or remove k",
-        )
-    if cfg.topology != "custom" and cfg.weight <= 0.0 and n > 1:
+    if cfg.adjacency is not None:
+        _check_adjacency_size(field, cfg.adjacency, n)
+    if "weight" in params and cfg.weight <= 0.0 and n > 1:
         raise ScenarioError(
             f"{field}.weight",
             "is 0, so no agent hears any other (the graph has no edges); give a weight > 0, "
             "e.g. 0.5 (errata 12)",
         )
-
-    from quadmanip.control.graph import make_graph
-
-    positions = [a.position for a in scn.agents]
-    if n > _SPARSE_CHECK_MIN and cfg.topology in ("ring", "path", "star", "k_nearest") and (
-        cfg.topology != "k_nearest" or (cfg.k is not None and 1 <= cfg.k <= n - 1)
-    ):
-        # Large teams: the same graph, sparse (a dense n x n adjacency is 800 MB at 10^4).
-        from scipy.sparse.csgraph import connected_components
-
-        from quadmanip.topology import sparse_adjacency
-
-        adjacency = sparse_adjacency(cfg.topology, cfg.weight, np.asarray(positions, dtype=float),
-                                     k=cfg.k, adjacency=cfg.adjacency)
-        count, labels = connected_components(adjacency, directed=False)
-        connected = count == 1
-    else:
-        try:
-            graph = make_graph(
-                cfg.topology, n, cfg.weight if cfg.weight > 0 else 1.0, adjacency=cfg.adjacency,
-                positions=positions, k=cfg.k,
-            )
-        except QuadmanipInputError as exc:
-            head, sep, detail = str(exc).partition(": ")
-            sub = head.split("/")[-1].partition(".")[2] if sep else ""
-            path = f"{field}.{sub}" if sub else field
-            raise ScenarioError(path, detail if sep else str(exc)) from None
-        connected = graph.is_connected()
-        labels = None
-    if not connected:
-        from scipy.sparse.csgraph import connected_components
-
-        if labels is None:
-            _, labels = connected_components(graph.adjacency > 0.0, directed=False)
+    positions = np.asarray([a.position for a in scn.agents], dtype=float)
+    try:
+        topology = make_topology(
+            cfg.topology, cfg.weight if cfg.weight > 0 else 1.0, k=cfg.k,
+            adjacency=cfg.adjacency, options=cfg.options,
+        )
+        _check_supported(field, cfg.topology, topology)
+        adjacency = adjacency_of(topology, positions, cfg.topology)
+    except ScenarioError:
+        raise
+    except QuadmanipInputError as exc:
+        head, sep, detail = str(exc).partition(": ")
+        sub = head.split("/")[-1].partition(".")[2] if sep else ""
+        if sub and sub.partition(".")[0] not in GraphConfig.model_fields and sub in cfg.options:
+            sub = f"options.{sub}"  # a built-in's option named as its Python argument
+        raise ScenarioError(f"{field}.{sub}" if sub else field, detail if sep else str(exc)) \
+            from None
+    count, labels = connected_components(adjacency, directed=False)
+    if count > 1:
         groups = [sorted(np.flatnonzero(labels == c).tolist()) for c in np.unique(labels)]
         shown = " | ".join("{" + ", ".join(map(str, g)) + "}" for g in groups)
-        where = {"custom": "adjacency", "k_nearest": "k"}.get(cfg.topology, "topology")
+        where = "adjacency" if cfg.adjacency is not None else "k" if cfg.k is not None \
+            else "topology"
         raise ScenarioError(
             f"{field}.{where}",
             f"the graph is not connected: agents {shown} never exchange information, so "
             "the formation cannot reach consensus (Sec. 2.1); add edges joining the groups",
+        )
+
+
+def _check_adjacency_size(field: str, adj: list[list[float]], n: int) -> None:
+    rows = len(adj)
+    widths = sorted({len(row) for row in adj})
+    if rows != n or widths != [n]:
+        size = f"{rows} x {widths[0]}" if len(widths) == 1 else f"{rows} rows of lengths {widths}"
+        extra = max([rows, *widths])
+        ghost = f": indices {n}..{extra - 1} name agents that don't exist" if extra > n else ""
+        raise ScenarioError(
+            f"{field}.adjacency",
+            f"is {size} but the scenario has {n} agents (0..{n - 1}){ghost}; give an "
+            f"{n} x {n} matrix, one row and column per agent",
+        )
+
+
+def _check_supported(field: str, name: str, topology: Any) -> None:
+    """What the controllers of today need of a graph: undirected, fixed for the run."""
+    if topology.directed:
+        raise ScenarioError(
+            f"{field}.topology",
+            f"the '{name}' topology is directed, but the consensus and arm laws need an "
+            "undirected graph (a_ij = a_ji, Sec. 2.1); choose an undirected topology",
+        )
+    if topology.time_varying:
+        raise ScenarioError(
+            f"{field}.topology",
+            f"the '{name}' topology changes with time, but a run keeps the graph of the "
+            "start positions; choose a topology with time_varying = False",
         )
 
 

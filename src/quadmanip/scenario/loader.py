@@ -24,7 +24,7 @@ from __future__ import annotations
 import difflib
 import re
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from importlib import resources
 from pathlib import Path
@@ -41,12 +41,14 @@ from quadmanip.scenario.checks import (
     check_avoidance,
     check_graph,
     check_hover,
+    check_parts,
     check_timing,
 )
 from quadmanip.scenario.limits import check_depth, check_file_size, loads
 from quadmanip.scenario.memory import check_log_memory
 from quadmanip.scenario.messages import ScenarioError, parse_loc, show_value
 from quadmanip.scenario.overrides import apply_overrides
+from quadmanip.scenario.plugins import check_listed, load_plugins
 from quadmanip.scenario.runnable import check_runnable
 from quadmanip.scenario.schema import Scenario
 from quadmanip.scenario.schema_errors import validate_schema
@@ -192,6 +194,7 @@ def load_scenario(
     overrides: Mapping[str, Any] | None = None,
     strict: bool = False,
     agents: int | None = None,
+    plugins: Sequence[str | Path] = (),
 ) -> Scenario:
     """Load a built-in scenario by name, or a TOML file, and validate it completely.
 
@@ -200,11 +203,15 @@ def load_scenario(
     ``robot.strict = true``) makes the paper preset's impossible inertia an error.
     ``agents`` sizes a generated built-in (``swarm``, see
     :mod:`quadmanip.scenario.generated`); other scenarios list their agents themselves.
+    ``plugins`` are Python files (relative to the working directory) loaded with the
+    scenario's own ``plugins`` (relative to its file) before validation
+    (:mod:`quadmanip.scenario.plugins`); the scenario keeps them all as absolute paths.
     Raises :class:`~quadmanip.errors.QuadmanipInputError` with a one-line message.
     """
     from quadmanip.scenario.generated import GENERATED
 
     text: str | None
+    folder: Path | None = None  # what the scenario's plugins are relative to
     if isinstance(name_or_path, str) and name_or_path in GENERATED:
         generate = GENERATED[name_or_path][0]
         raw = generate(agents) if agents is not None else generate()
@@ -218,12 +225,15 @@ def load_scenario(
             )
         label, text = _read_source(name_or_path)
         raw = _parse(label, text)
+        if not (isinstance(name_or_path, str) and name_or_path in _builtin_names()):
+            folder = Path(name_or_path).parent
     try:
         raw = apply_overrides(raw, overrides)
     except ScenarioError as exc:
         raise ScenarioError(exc.path, exc.detail, file=label, override=True) from None
     try:
         with deferred.collected() as caught:  # emitted only if the scenario passes
+            load_plugins(raw, folder, plugins, extra_field="plugins argument")  # names first
             scn = validate_scenario(validate_schema(raw), strict=strict)
     except ScenarioError as exc:
         loc = parse_loc(exc.path)
@@ -254,11 +264,13 @@ def validate_scenario(scn: Scenario, strict: bool = False) -> Scenario:
     the first problem; warns :class:`~quadmanip.errors.TheoremConditionWarning` for gains
     that break Theorem 4.4's condition on graph A (:mod:`quadmanip.scenario.theorem`).
     """
+    check_listed(scn)  # a part from a plugin file: the scenario loads that file
     spec = _robot_spec(scn, strict or scn.robot.strict, by_caller=strict)
     n_joints = spec.n_joints
     gains = _joint_gains(scn, n_joints, spec.name)
     check_hover(scn, spec)
     check_avoidance(scn)
+    check_parts(scn)  # the safety filter and the disturbance, by name, with their options
     check_agents(scn, n_joints, spec.name)
     check_graph(scn, "graph", scn.graph)
     if scn.velocity_graph is not None:

@@ -89,7 +89,11 @@ def log_bytes(scn: Any, n_joints: int) -> tuple[int, int, bool]:
     from quadmanip.sim.fast.simulate import AUTO_STREAM_BYTES
 
     n_dof = 6 + n_joints
-    width = 2 * n_dof + (3 if scn.control.rate is None else 0)
+    width = 2 * n_dof
+    if scn.control.rate is None:  # the φ_d filter and the law's memory are logged too
+        from quadmanip.control.laws import make_law
+
+        width += 3 + make_law(scn.control.law).memory_size(n_dof)
     samples = log_samples(scn)
     per_sample = sample_bytes(scn.n_agents, width, n_joints)
     total = samples * per_sample

@@ -12,6 +12,7 @@ from __future__ import annotations
 from typing import Any
 
 from quadmanip import backends
+from quadmanip.control.safety import reference_path_obstacle as filter_obstacle
 from quadmanip.scenario.messages import ScenarioError
 
 
@@ -25,14 +26,33 @@ def fast_path_obstacle(scenario: Any) -> str | None:
 
 
 def check_backend(scenario: Any) -> None:
-    """``solver.backend = "fast"`` where the fast path cannot run the scenario: refused."""
-    if scenario.solver.backend != "fast":
+    """A ``solver.backend`` that cannot run the scenario, refused: "fast" where the fast
+    path cannot, "reference" for a law or safety filter only the fast path implements (a
+    plugin's), "auto" where neither can."""
+    backend = scenario.solver.backend
+    if backend == "fast":
+        reason = fast_path_obstacle(scenario)
+        if reason is not None:
+            raise ScenarioError(
+                "solver.backend",
+                f"'fast' cannot run this scenario: {reason}; use backend = 'auto' or 'reference'",
+            )
         return
-    reason = fast_path_obstacle(scenario)
-    if reason is not None:
+    reference = backends.reference_path_obstacle(scenario.control.law) or (
+        filter_obstacle(scenario.avoidance.kind) if scenario.avoidance.enabled else None)
+    if reference is None:
+        return
+    if backend == "reference":
         raise ScenarioError(
             "solver.backend",
-            f"'fast' cannot run this scenario: {reason}; use backend = 'auto' or 'reference'",
+            f"'reference' cannot run this scenario: {reference}; use backend = 'auto' or 'fast'",
+        )
+    fast = fast_path_obstacle(scenario)
+    if fast is not None:
+        raise ScenarioError(
+            "solver.backend",
+            f"no backend can run this scenario: the fast path: {fast}; the reference path: "
+            f"{reference}",
         )
 
 

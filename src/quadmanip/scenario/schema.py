@@ -8,10 +8,11 @@ each field's description states its range).
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from quadmanip.control import laws  # noqa: F401 - registers the built-in laws (control.law)
 from quadmanip.scenario.bounds import (
     ANGLE_MAX,
     ATOL_MAX,
@@ -52,6 +53,16 @@ from quadmanip.scenario.bounds import (
     Weight,
     span,
 )
+from quadmanip.scenario.choices import TopologyName, registered
+
+if TYPE_CHECKING:  # one alias a line: mypy takes no chained assignment for a type
+    LawName = str
+    SafetyName = str
+    DisturbanceName = str
+else:  # any registered law, safety filter, disturbance (built-ins and the plugins' ones)
+    LawName = registered("law")
+    SafetyName = registered("safety")
+    DisturbanceName = registered("disturbance")
 
 _L = span(-LENGTH_MAX, LENGTH_MAX, "m")
 _V = span(-SPEED_MAX, SPEED_MAX, "m/s")
@@ -101,22 +112,31 @@ class AgentConfig(_Strict):
 class GraphConfig(_Strict):
     """A communication graph: a named topology with one weight, or an explicit adjacency."""
 
-    topology: Literal["ring", "complete", "path", "star", "k_nearest", "custom"] = "ring"
+    # Any registered topology (quadmanip.control.topology, and the plugins' ones).
+    topology: TopologyName = "ring"
     weight: GainOrZero = Field(default=0.5, description=f"edge weight a_ij, {span(0, GAIN_MAX)}")
     adjacency: list[list[Weight]] | None = Field(
         default=None, description=f"topology = 'custom': n x n weights, each in {span(0, GAIN_MAX)}"
     )
     k: int | None = Field(
         default=None, ge=1, le=10**6, description="topology = 'k_nearest': in [1, n - 1]")
+    options: dict[str, Any] = Field(
+        default={}, description="the topology's other options, e.g. center for 'star'")
 
 
 class AvoidanceConfig(_Strict):
-    """The artificial potential of eq. (42): detection radius R and safe distance r."""
+    """The safety filter: the artificial potential of eq. (42) with detection radius R and
+    safe distance r by default (``kind = "apf"``), or a registered one with its options.
+    r is also the collision distance of every run."""
 
     detection_radius: Length = Field(
         description=f"R, {span(0, LENGTH_MAX, 'm', open_lo=True)}, > safe_distance")
     safe_distance: Length = Field(description=f"r, {span(0, LENGTH_MAX, 'm', open_lo=True)}")
     enabled: bool = True
+    # a registered safety filter: "apf" (42)-(43), or a plugin's (quadmanip.control.safety)
+    kind: SafetyName = "apf"
+    options: dict[str, Any] = Field(
+        default={}, description="the filter's other options, e.g. gain for a plugin's")
 
 
 class GainsConfig(_Strict):
@@ -139,7 +159,8 @@ class ControlConfig(_Strict):
     controller with a zero-order hold. ``desired_rate`` picks how φ̇_d of (64) is obtained.
     """
 
-    law: Literal["simplified", "full"] = "simplified"
+    # a registered law: "simplified" (76)-(78), "full" (45)/(64)/(72), or a plugin's
+    law: LawName = "simplified"
     rate: Rate | None = Field(
         default=None, description=f"Hz, {span(0, RATE_MAX, open_lo=True)}; none: continuous")
     desired_rate: Literal["filtered", "zero"] = "filtered"
@@ -168,8 +189,9 @@ class SolverConfig(_Strict):
     max_step: Step = Field(default=0.05, description=f"largest solver step, {_STEP}")
     dt: Step = Field(default=1e-3, description=f"fixed plant step (sampled runs and RK4), {_STEP}")
     # "auto": the compiled fast path (quadmanip.sim.fast) when it supports the scenario
-    # (simplified law, no faults, a C compiler), else the reference numpy path; "fast" or
-    # "reference" forces one ("fast" is an error where it cannot run).
+    # (any registered law, faults included, a C compiler), else the reference numpy path
+    # (the paper's two laws only); "fast" or "reference" forces one (an error where it
+    # cannot run).
     backend: Literal["auto", "fast", "reference"] = "auto"
 
 
@@ -274,6 +296,15 @@ class WindConfig(_Strict):
         )
 
 
+class DisturbanceConfig(_Strict):
+    """Which external forces act on the bodies: the built-in ``"wind"`` of ``[faults.wind]``,
+    or a registered disturbance with its options (quadmanip.sim.faults.disturbance)."""
+
+    kind: DisturbanceName = "wind"
+    options: dict[str, Any] = Field(
+        default={}, description="the disturbance's options (not for kind = 'wind')")
+
+
 class ActuatorFaultsConfig(_Strict):
     """Actuator limits imposed as a fault (override ``[robot]``'s when set)."""
 
@@ -309,12 +340,18 @@ class FaultsConfig(_Strict):
     agent_failure: list[AgentFailureConfig] = []
     sensing: SensingConfig = SensingConfig()
     wind: WindConfig = WindConfig()
+    disturbance: DisturbanceConfig = DisturbanceConfig()
     actuators: ActuatorFaultsConfig = ActuatorFaultsConfig()
 
     @property
     def noise_active(self) -> bool:
         s = self.sensing
         return s.position_noise > 0.0 or s.velocity_noise > 0.0 or s.attitude_noise > 0.0
+
+    @property
+    def disturbance_active(self) -> bool:
+        """Whether external forces act: the wind, or any other registered disturbance."""
+        return self.wind.active if self.disturbance.kind == "wind" else True
 
     @property
     def messages_active(self) -> bool:
@@ -330,7 +367,7 @@ class FaultsConfig(_Strict):
             or self.agent_failure
             or self.noise_active
             or self.sensing.range is not None
-            or self.wind.active
+            or self.disturbance_active
             or self.actuators.active
         )
 
@@ -340,6 +377,9 @@ class Scenario(_Strict):
 
     name: str
     description: str = ""
+    # Python files that register parts (docs/extending.md), loaded before validation;
+    # absolute once loaded (the loader resolves them against the scenario file's folder).
+    plugins: list[str] = []
     duration: Duration = Field(description=f"simulated time, {_T_POS}")
     seed: Seed = Field(default=0, description="an integer in [-2^63, 2^64 - 1]")
     robot: RobotConfig = RobotConfig()
@@ -393,7 +433,7 @@ class Scenario(_Strict):
             for label, cfg in pairs:
                 graphs[label] = make_graph(
                     cfg.topology, len(self.agents), cfg.weight, adjacency=cfg.adjacency,
-                    positions=positions, k=cfg.k,
+                    positions=positions, k=cfg.k, options=cfg.options,
                 ).adjacency
         except QuadmanipInputError:
             return  # the graph itself is wrong: the loader's graph checks say so

@@ -205,7 +205,10 @@ def _problem_from_pydantic(err: Mapping[str, Any], raw: dict) -> ScenarioError:
         )
     if kind == "literal_error":
         choices = [a for a in get_args(tp)] if get_origin(tp) is Literal else []
+        choices = choices or list(ctx.get("choices", []))  # a registered kind's names
         fix = f"choose one of {ctx.get('expected', choices)}"
+        if "kind" in ctx:
+            fix += ", or register your own in a plugin file (docs/extending.md)"
         close = difflib.get_close_matches(str(value), [str(c) for c in choices], n=1, cutoff=0.6)
         if close:
             fix = f"did you mean '{close[0]}'? ({fix})"

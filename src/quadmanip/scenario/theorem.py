@@ -17,7 +17,8 @@ import numpy as np
 
 from quadmanip.errors import TheoremConditionWarning
 
-#: From this many agents λ_max of a k-nearest graph comes from a sparse eigensolver.
+#: From this many agents λ_max of a graph without a closed form comes from a sparse
+#: eigensolver.
 _SPARSE_MIN = 256
 
 
@@ -34,25 +35,19 @@ def arm_lambda_max(scn: Any) -> float:
     }
     if cfg.topology in closed:
         return closed[cfg.topology]
+    from quadmanip.control.topology import adjacency_of, from_settings
+
     positions = np.array([a.position for a in scn.agents], dtype=float)
-    if n > _SPARSE_MIN and cfg.topology == "k_nearest":
-        import scipy.sparse.linalg as sla
+    adjacency = adjacency_of(from_settings(cfg), positions, cfg.topology)
+    pattern = (adjacency > 0).astype(float)
+    if n <= _SPARSE_MIN:
+        return float(np.max(np.linalg.eigvalsh(pattern.toarray())))
+    import scipy.sparse.linalg as sla
 
-        from quadmanip.topology import sparse_adjacency
-
-        adjacency = sparse_adjacency(cfg.topology, cfg.weight, positions, k=cfg.k,
-                                     adjacency=cfg.adjacency)
-        pattern = (adjacency > 0).astype(float)
-        try:
-            return float(sla.eigsh(pattern, k=1, which="LA", return_eigenvectors=False)[0])
-        except sla.ArpackNoConvergence:  # the largest degree bounds λ_max from above
-            return float(pattern.sum(axis=1).max())
-    from quadmanip.control.graph import make_graph
-
-    graph = make_graph(cfg.topology, n, cfg.weight if cfg.weight > 0 else 1.0,
-                       adjacency=cfg.adjacency, positions=positions, k=cfg.k)
-    pattern = (np.asarray(graph.adjacency) > 0).astype(float)
-    return float(np.max(np.linalg.eigvalsh(pattern)))
+    try:
+        return float(sla.eigsh(pattern, k=1, which="LA", return_eigenvectors=False)[0])
+    except sla.ArpackNoConvergence:  # the largest degree bounds λ_max from above
+        return float(pattern.sum(axis=1).max())
 
 
 def check_theorem_gains(scn: Any, gains: Any) -> None:

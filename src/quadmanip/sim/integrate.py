@@ -15,24 +15,23 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import scipy.integrate as si
 
 from quadmanip.sim.monitor import Monitor
 from quadmanip.sim.result import Event
+from quadmanip.sim.stepping import (
+    SOLVERS,
+    Progress,
+    RK4Stepper,
+    ScipyStepper,
+    Stepper,
+    first_bad_time,
+    sample_times,
+)
 from quadmanip.sim.team import Signals, Team
-
-SOLVERS: dict[str, type[si.OdeSolver]] = {
-    "LSODA": si.LSODA,
-    "BDF": si.BDF,
-    "Radau": si.Radau,
-    "RK45": si.RK45,
-    "DOP853": si.DOP853,
-}
 
 
 @dataclass
@@ -74,17 +73,6 @@ class Log:
             del v[n:]
 
 
-Progress = Callable[[float], None]
-
-
-def _sample_times(t_end: float, dt: float) -> np.ndarray:
-    n = int(math.floor(t_end / dt + 1e-9))
-    times = np.arange(n + 1) * dt
-    if t_end - times[-1] > 1e-9:
-        times = np.append(times, t_end)
-    return times
-
-
 def _stop(log: Log, event: Event) -> None:
     log.events.append(event)
     log.status = event.kind
@@ -95,22 +83,6 @@ def _failed(log: Log, t: float, exc: BaseException) -> None:
     log.trim()
     message = " ".join(f"{type(exc).__name__}: {exc}".split())
     _stop(log, Event("error", float(t), (), f"the run failed at t = {float(t):.6g} s: {message}"))
-
-
-def _first_bad_time(
-    interp: Callable[[float], np.ndarray], t0: float, t1: float, bad: Callable[[float], bool]
-) -> float:
-    """Bisection for the earliest time in (t0, t1] where ``bad`` holds (bad(t1) is true)."""
-    lo, hi = t0, t1
-    for _ in range(40):
-        mid = 0.5 * (lo + hi)
-        if bad(mid):
-            hi = mid
-        else:
-            lo = mid
-        if hi - lo < 1e-9:
-            break
-    return hi
 
 
 def run_continuous(
@@ -141,7 +113,7 @@ def run_continuous(
         faults.start(0.0, x0)
         max_step = faults.max_step(max_step)
         ends = [*faults.breakpoints(t_end), t_end]
-    samples = _sample_times(t_end, sample_dt)
+    samples = sample_times(t_end, sample_dt)
     log.record(0.0, x0, team.derivative(0.0, x0)[1])
     next_sample = 1
     event = monitor.check(0.0, x0)
@@ -149,11 +121,11 @@ def run_continuous(
         _stop(log, event)
         return log
 
-    def make_stepper(t0: float, y0: np.ndarray, t1: float) -> _Stepper:
+    def make_stepper(t0: float, y0: np.ndarray, t1: float) -> Stepper:
         if method == "RK4":
-            return _RK4(fun, y0, t1, fixed_dt, t0)
+            return RK4Stepper(fun, y0, t1, fixed_dt, t0)
         solver = SOLVERS[method](fun, t0, y0, t1, rtol=rtol, atol=atol, max_step=max_step)
-        return _ScipyStepper(solver)
+        return ScipyStepper(solver)
 
     segment = 0
     stepper = make_stepper(0.0, x0.ravel(), ends[0])
@@ -181,7 +153,7 @@ def run_continuous(
             event = monitor.check(t_new, x_new)
             t_stop = t_new
             if event is not None:
-                t_stop = _first_bad_time(
+                t_stop = first_bad_time(
                     interp, t_old, t_new, lambda t: monitor.check(t, state_at(t)) is not None
                 )
                 event = monitor.check(t_stop, state_at(t_stop)) or event
@@ -284,78 +256,6 @@ def run_sampled(
     except Exception as exc:  # reported as the run's status, never lost
         _failed(log, k * period, exc)
     return log
-
-
-class _Stepper:
-    """One step at a time with a dense output over the last step."""
-
-    t: float
-    y: np.ndarray
-
-    def step(self) -> str | None:
-        raise NotImplementedError
-
-    def dense(self) -> Callable[[float], np.ndarray]:
-        raise NotImplementedError
-
-
-class _ScipyStepper(_Stepper):
-    def __init__(self, solver: si.OdeSolver) -> None:
-        self.solver = solver
-
-    @property
-    def t(self) -> float:  # type: ignore[override]
-        return float(self.solver.t)
-
-    @property
-    def y(self) -> np.ndarray:  # type: ignore[override]
-        return self.solver.y
-
-    def step(self) -> str | None:
-        msg = self.solver.step()
-        return None if self.solver.status != "failed" else str(msg)
-
-    def dense(self) -> Callable[[float], np.ndarray]:
-        return self.solver.dense_output()
-
-
-class _RK4(_Stepper):
-    """Classical fixed-step RK4 with cubic Hermite dense output."""
-
-    def __init__(
-        self, fun: Callable, y0: np.ndarray, t_end: float, dt: float, t0: float = 0.0
-    ) -> None:
-        self.fun, self.t_end, self.dt = fun, t_end, dt
-        self.t, self.y = t0, y0.copy()
-        self.f = fun(t0, y0)
-        self._prev: tuple[float, np.ndarray, np.ndarray] = (t0, y0, self.f)
-
-    def step(self) -> str | None:
-        h = min(self.dt, self.t_end - self.t)
-        t, y, f = self.t, self.y, self.f
-        k2 = self.fun(t + h / 2, y + h / 2 * f)
-        k3 = self.fun(t + h / 2, y + h / 2 * k2)
-        k4 = self.fun(t + h, y + h * k3)
-        self._prev = (t, y, f)
-        self.y = y + h / 6 * (f + 2 * k2 + 2 * k3 + k4)
-        self.t = t + h
-        self.f = self.fun(self.t, self.y)
-        return None
-
-    def dense(self) -> Callable[[float], np.ndarray]:
-        t0, y0, f0 = self._prev
-        t1, y1, f1 = self.t, self.y, self.f
-        h = t1 - t0
-
-        def interp(t: float) -> np.ndarray:
-            s = (t - t0) / h
-            h00 = 2 * s**3 - 3 * s**2 + 1
-            h10 = s**3 - 2 * s**2 + s
-            h01 = -2 * s**3 + 3 * s**2
-            h11 = s**3 - s**2
-            return h00 * y0 + h10 * h * f0 + h01 * y1 + h11 * h * f1
-
-        return interp
 
 
 def wall_clock() -> float:

@@ -8,16 +8,9 @@ import numpy as np
 
 from quadmanip.model import AerialManipulator
 from quadmanip.model.actuation import RotorLimits
+from quadmanip.sim.signals import Actuation
 
-
-@dataclass
-class Actuation:
-    """What the actuators deliver for one desired generalised force, for all agents."""
-
-    rotor_thrusts: np.ndarray  # (n, 4) after limits
-    joint_torques: np.ndarray  # (n, p) after limits
-    saturated: np.ndarray  # (n, 4) rotor at a limit
-    joint_saturated: np.ndarray  # (n, p)
+__all__ = ["Actuation", "Actuators", "accelerations"]
 
 
 @dataclass(frozen=True)

@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from quadmanip.registry import load_plugin
 from quadmanip.scenario.schema import Scenario
 from quadmanip.sim.build import build_team, check_control_rate
 from quadmanip.sim.integrate import Progress, run_continuous, run_sampled
@@ -26,6 +27,8 @@ def simulate(scenario: Scenario, progress: Progress | None = None, sink: Any = N
     """
     from quadmanip.sim.fast import try_simulate_fast
 
+    for path in scenario.plugins:  # a scenario loaded elsewhere (a pickle): its parts' files
+        load_plugin(path)
     fast = try_simulate_fast(scenario, progress, sink=sink)
     if fast is not None:
         return fast

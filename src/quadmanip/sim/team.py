@@ -13,17 +13,12 @@ from typing import Any
 
 import numpy as np
 
-from quadmanip.control.scheme import ControlOutput, DistributedController
+from quadmanip.control.scheme import DistributedController
 from quadmanip.model import AerialManipulator
 from quadmanip.sim.plant import Actuation, Actuators, accelerations
+from quadmanip.sim.signals import Signals
 
-
-@dataclass
-class Signals:
-    """Everything logged besides the state, at one instant."""
-
-    control: ControlOutput
-    actuation: Actuation
+__all__ = ["Signals", "Team"]
 
 
 @dataclass

@@ -220,7 +220,7 @@ def _execute(
                 task = RunTask(run=run, base_kind=spec.base_kind, base_ref=spec.base_ref,
                                base_text=spec.base_text, strict=spec.strict,
                                trajectories=spec.trajectories, timeout=spec.run_timeout,
-                               max_steps=spec.max_steps)
+                               max_steps=spec.max_steps, plugins=spec.plugins)
                 future = dask_client.submit(
                     run_one, task, key=f"quadmanip-run-{run.run_id}-{token}", pure=False,
                 )

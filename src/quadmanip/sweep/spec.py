@@ -142,6 +142,8 @@ class SweepSpec:
     max_steps: int | None
     runs: tuple[RunSpec, ...] = field(repr=False)
     text: str = field(default="", repr=False)  # the sweep file's own text
+    # The base scenario's plugins: (absolute path, text), shipped to the workers like it.
+    plugins: tuple[tuple[str, str], ...] = field(default=(), repr=False)
 
     @property
     def param_columns(self) -> list[str]:
@@ -177,6 +179,7 @@ class SweepSpec:
             "max_steps": self.max_steps,
             "n_runs": len(self.runs),
             "run_ids": [r.run_id for r in self.runs],
+            **({"plugins": [path for path, _ in self.plugins]} if self.plugins else {}),
         }
 
 
@@ -221,6 +224,26 @@ def _resolve_base(label: str, base: Any, where_dir: Path | None) -> tuple[str, s
     )
     raise spec_error(label, "base",
                      f"{show_value(base)} is neither a built-in scenario nor a file; {hint}")
+
+
+def _base_plugins(label: str, base_kind: str, base_ref: str,
+                  raw_base: Mapping[str, Any]) -> tuple[tuple[str, str], ...]:
+    """(absolute path, text) of each file in the base scenario's ``plugins``."""
+    listed = raw_base.get("plugins", [])
+    if base_kind != "file" or not isinstance(listed, list):
+        return ()  # the loader refuses these in every run, with its own message
+    out = []
+    for i, entry in enumerate(listed):
+        if not isinstance(entry, str):
+            continue
+        path = (Path(base_ref).parent / Path(entry).expanduser()).resolve()
+        try:
+            out.append((str(path), path.read_text("utf-8")))
+        except (OSError, UnicodeDecodeError) as exc:
+            raise spec_error(label, "base", f"plugins.{i}: {one_line(str(path))} cannot be "
+                             f"read ({getattr(exc, 'strerror', None) or exc}); give the path "
+                             "of a .py file relative to the scenario file") from None
+    return tuple(out)
 
 
 def _check_paths(label: str, where: str, raw_base: dict, values: Mapping[str, Any]) -> None:
@@ -368,14 +391,16 @@ def parse_sweep(text: str, label: str = "sweep", directory: Path | None = None,
     if not isinstance(trajectories, bool):
         raise spec_error(label, "output.trajectories", f"must be true or false, got "
                    f"{show_value(trajectories)}")
+    plugins = _base_plugins(label, base_kind, base_ref, raw_base)
+    decides = "\0".join([base_text, *(text for _, text in plugins)])  # plugins decide too
     runs = _runs(label, grid(label, axes), count, seed, strict, overrides, jitter,
-                 base_sha=hashlib.sha256(base_text.encode()).hexdigest(),
+                 base_sha=hashlib.sha256(decides.encode()).hexdigest(),
                  max_steps=execution["max_steps"])
     return SweepSpec(
         name=name.strip(), description=description, source=label, base=raw["base"],
         base_kind=base_kind, base_ref=base_ref, base_text=base_text, seed=seed, strict=strict,
         overrides=overrides, axes=tuple(axes), repetitions=count, position_jitter=jitter,
-        trajectories=trajectories, runs=tuple(runs), text=text, **execution,
+        trajectories=trajectories, runs=tuple(runs), text=text, plugins=plugins, **execution,
     )
 
 

@@ -35,6 +35,7 @@ class RunTask:
     trajectories: bool = False
     timeout: float | None = None  # wall-clock seconds before the run is stopped
     max_steps: int | None = None  # solver steps (progress calls) before it is "stalled"
+    plugins: tuple[tuple[str, str], ...] = ()  # the base's plugin files: (absolute path, text)
 
 
 def base_row(run: RunSpec) -> dict[str, Any]:
@@ -50,17 +51,22 @@ def _base_source(task: RunTask) -> str:
     """What load_scenario should read: the built-in name, the file, or a local copy of it."""
     if task.base_kind == "builtin":
         return task.base_ref
-    path = Path(task.base_ref)
+    return _local(task.base_ref, task.base_text)
+
+
+def _local(ref: str, text: str) -> str:
+    """The file ``ref`` if it holds ``text`` here, else a private copy of ``text``."""
+    path = Path(ref)
     with contextlib.suppress(OSError, UnicodeDecodeError):
-        if path.is_file() and path.read_text("utf-8") == task.base_text:
+        if path.is_file() and path.read_text("utf-8") == text:
             return str(path)
     # A worker on another machine: a private copy under the same file name.
-    digest = hashlib.sha256(task.base_text.encode()).hexdigest()[:16]
+    digest = hashlib.sha256(text.encode()).hexdigest()[:16]
     copy = Path(tempfile.gettempdir()) / f"quadmanip-sweep-{digest}" / path.name
     if not copy.is_file():
         from quadmanip.io.results import atomic_write_text
 
-        atomic_write_text(copy, task.base_text)
+        atomic_write_text(copy, text)
     return str(copy)
 
 
@@ -73,6 +79,8 @@ def _load(task: RunTask) -> Any:
     source = _base_source(task)
     overrides: dict[str, Any] = dict(run.overrides)
     overrides.setdefault("seed", run.seed)
+    if task.plugins:  # absolute, so they load wherever the base scenario's copy lies
+        overrides["plugins"] = [_local(path, text) for path, text in task.plugins]
     scenario = load_scenario(source, overrides=overrides, strict=task.strict)
     sigma = np.asarray(run.position_jitter, dtype=float)
     if np.any(sigma > 0):

@@ -5,35 +5,32 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from quadmanip.backends import fast_path_obstacle
 from quadmanip.control.references import JointReference, SoftStart
+from quadmanip.control.safety import make_filter
 from quadmanip.scenario.schema import Scenario
-from quadmanip.sim.build import (
+from quadmanip.sim.fast.faults import FastFaults
+from quadmanip.sim.fast.graphs import sparse_adjacency
+from quadmanip.sim.fast.team import FastTeam
+from quadmanip.sim.faults.failures import actuator_limits, check_edge_losses
+from quadmanip.sim.setup import (
     initial_conditions,
     loop_rate,
     robot_spec,
     team_parameters,
     warn_if_rate_too_slow,
 )
-from quadmanip.sim.fast.faults import FastFaults
-from quadmanip.sim.fast.graphs import sparse_adjacency
-from quadmanip.sim.fast.team import FastTeam
-from quadmanip.sim.faults.failures import actuator_limits, check_edge_losses
 
 
 def unsupported(scenario: Scenario) -> str | None:
     """Why the fast path cannot run ``scenario`` (None: it can).
 
     The loader asks the same (:func:`quadmanip.scenario.runnable.check_backend`), so
-    ``quadmanip check`` refuses ``solver.backend = "fast"`` wherever ``run`` would.
+    ``quadmanip check`` refuses ``solver.backend = "fast"`` wherever ``run`` would: both
+    call :func:`quadmanip.backends.fast_path_obstacle`. Every registered law runs here, and
+    faults are stages of the fast path (quadmanip.sim.fast.faults): none is refused.
     """
-    if scenario.control.law != "simplified":
-        return "control.law = 'full' (the fast path implements the simplified law (76)-(78))"
-    # Faults are stages of the fast path (quadmanip.sim.fast.faults): none is refused.
-    from quadmanip.model.compiled import _compiler
-
-    if _compiler() is None:
-        return "no C compiler (or QUADMANIP_NO_COMPILE is set)"
-    return None
+    return fast_path_obstacle(scenario.control.law)
 
 
 def build_fast_team(scenario: Scenario) -> tuple[FastTeam, np.ndarray, np.ndarray, sp.csr_matrix]:
@@ -61,7 +58,7 @@ def build_fast_team(scenario: Scenario) -> tuple[FastTeam, np.ndarray, np.ndarra
             thrust_limits = (limits[0], limits[1])
         if faults.noise_active:
             kernel = "faulty-sensed"
-        elif faults.wind.active or any(f.mode == "fall" for f in faults.agent_failure):
+        elif faults.disturbance_active or any(f.mode == "fall" for f in faults.agent_failure):
             kernel = "faulty"
     team = FastTeam(
         spec=spec,
@@ -84,7 +81,11 @@ def build_fast_team(scenario: Scenario) -> tuple[FastTeam, np.ndarray, np.ndarra
         tau=ctl.filter_time_constant,
         attitude_feedforward=ctl.attitude_feedforward,
         kernel=kernel,
+        law=ctl.law,
+        period=None if ctl.rate is None else 1.0 / ctl.rate,
     )
+    if av.enabled:  # the safety filter by name (control.safety): the potential by default
+        team.use_filter(make_filter(av.kind, av.detection_radius, av.safe_distance, av.options))
     # The initial state is the nominal loop's (as the reference path's, built before its
     # fault model); the faults act from the run's start on.
     x0 = team.initial_state(q0, qd0) if continuous else np.concatenate([q0, qd0], axis=1)

@@ -16,8 +16,10 @@ call its hooks (``start``, ``advance``, ``observe``) as the reference integrator
 * **failures** — edge losses and failed agents swap the team's graphs; a hovering agent's
   position message becomes −k (p̂ − p_hold) and it does no avoidance (``team.mute``); a
   falling one's thrusts and torques are masked in the kernel (``alive`` = 0);
-* **wind** — the wind at each body's centre of mass (centres from the ``cl_coms`` kernel)
-  goes into the kernel, which adds the drag's generalised force to the plant;
+* **disturbance** — the wind (or a registered disturbance, :mod:`quadmanip.sim.faults.
+  disturbance`) at each body's centre of mass (centres from the ``cl_coms`` kernel) goes
+  into the kernel, which adds the drag's generalised force to the plant; a force F_b
+  goes in as the wind v_b + F_b / k̂ through the drag k̂;
 * **actuator limits** — the kernels' own limits, replaced (:func:`build_faults` callers).
 """
 
@@ -33,13 +35,14 @@ from quadmanip.model.spec import AerialManipulatorSpec
 from quadmanip.sim.fast import native, symbolic
 from quadmanip.sim.fast.messages import linear_blocks
 from quadmanip.sim.faults.common import EPS, MAX_STALE_SLOTS
-from quadmanip.sim.faults.exchange import Drops, History, drop_changes, message_times
+from quadmanip.sim.faults.disturbance import AirFlow, Bodies, kernel_wind, make_disturbance
+from quadmanip.sim.faults.exchange import Drops, History, drop_changes, exchange_for
 from quadmanip.sim.faults.failures import FaultMonitor, Timeline, dead, fault_seed
 from quadmanip.sim.faults.report import fault_report
 from quadmanip.sim.faults.sensing import SensingNoise, sense_state
-from quadmanip.sim.faults.wind import Wind, body_names, drag_coefficients
+from quadmanip.sim.faults.wind import body_names, drag_coefficients
 from quadmanip.sim.monitor import Monitor
-from quadmanip.sim.plant import Actuation
+from quadmanip.sim.signals import Actuation
 
 
 @lru_cache(maxsize=8)
@@ -50,6 +53,25 @@ def wind_library(spec: AerialManipulatorSpec) -> native.NativeLibrary:
         return list(symbolic.wind_functions(spec)), None
 
     return native.NativeLibrary(build, tag="cl_wind", robot=spec.name)
+
+
+@lru_cache(maxsize=8)
+def motion_library(spec: AerialManipulatorSpec) -> native.NativeLibrary:
+    """cl_com_velocity(q, q̇) -> the bodies' centre-of-mass velocities J_v,b q̇ (3 nb), for
+    a disturbance that reads them (a force passed in the wind's layout)."""
+
+    def build() -> tuple[list[Any], Any]:
+        import casadi as ca
+
+        from quadmanip.model.symbolic import symbolic_bodies
+
+        q, qd = ca.SX.sym("q", spec.n_dof), ca.SX.sym("qd", spec.n_dof)
+        coms = ca.vertcat(*[b.com for b in symbolic_bodies(spec, q)])
+        vel = ca.Function("cl_com_velocity", [q, qd], [ca.jacobian(coms, q) @ qd],
+                          ["q", "qd"], ["velocity"], {"cse": True})
+        return [vel], None
+
+    return native.NativeLibrary(build, tag="cl_motion", robot=spec.name)
 
 
 def _remove(adjacency: sp.csr_matrix, edges: list[tuple[int, int]],
@@ -84,19 +106,24 @@ class FastFaults:
         self.noise = (SensingNoise(self.seed, n, s.position_noise, s.attitude_noise,
                                    s.velocity_noise, s.noise_rate)
                       if cfg.noise_active else None)
-        big_r = float(scenario.avoidance.detection_radius)
+        # the safety filter's radius (R for the potential): a shorter range fades it in
+        big_r = (team.avoidance[0] if team.avoidance is not None
+                 else float(scenario.avoidance.detection_radius))
         team.reach = s.range if s.range is not None and s.range < big_r else None
-        self.wind = Wind.from_config(cfg.wind, self.seed) if cfg.wind.active else None
+        # the disturbance (the built-in wind or a registered one; sim.faults.disturbance)
+        self.wind = make_disturbance(cfg, self.seed)
         names = body_names(team.spec)
         self.nb = len(names)
+        self.body_names = tuple(names)
         self.drag = (drag_coefficients(names, cfg.wind.drag) if self.wind is not None
                      else np.zeros(self.nb))
-        # wind the same at every body (no turbulence): no centres of mass needed
-        self.uniform_wind = self.wind is not None and self.wind.amplitude.size == 0
+        # air the same at every body (the wind without turbulence): no centres needed
+        self.uniform_wind = isinstance(self.wind, AirFlow) and bool(self.wind.uniform)
         if self.wind is not None:
             lib = wind_library(team.spec)
             self._coms, self._drag, self._plant, self._step = (
                 lib["cl_coms"], lib["cl_drag"], lib["cl_plant_wind"], lib["cl_step_wind"])
+            self._velocities: Any = None  # cl_com_velocity, built on first use
         self.graph_a, self.graph_b = team.adjacency_a.tocsr(), team.adjacency_b.tocsr()
         self.hold_gain = np.asarray(self.graph_a.sum(axis=1), dtype=float).ravel()
         links = (abs(self.graph_a) + abs(self.graph_b)).tocoo()
@@ -106,6 +133,9 @@ class FastFaults:
         flat = self.link_i.astype(np.int64) * n + self.link_j
         self.drops = (Drops(self.seed, cfg.drop_probability, n, flat)
                       if cfg.drop_probability > 0.0 else None)
+        # the registered exchange model of these settings (sim.faults.exchange)
+        self.exchange = exchange_for((self.link_i.size,), self.delay, self.rate, self.sampled,
+                                     self.drops)
         self.history: History | None = None
         self.hover = np.zeros(n, dtype=bool)
         self.fall = np.zeros(n, dtype=bool)
@@ -196,16 +226,25 @@ class FastFaults:
     def _uniform(self, t: float) -> np.ndarray:
         """The wind at t when it is the same everywhere (3,)."""
         assert self.wind is not None
-        return self.wind.constant + self.wind.gust(t)
+        return self.wind.air_velocity(t, None)
 
-    def _wind_at_bodies(self, t: float, q: np.ndarray) -> np.ndarray:
+    def bodies(self, q: np.ndarray, qd: np.ndarray) -> Bodies:
+        """The bodies at (q, q̇), their centres and velocities computed when asked for."""
+        q = np.ascontiguousarray(q, dtype=float)
+
+        def velocities() -> np.ndarray:
+            if self._velocities is None:
+                self._velocities = motion_library(self.team.spec)["cl_com_velocity"]
+            return self._velocities(self.n, q, np.ascontiguousarray(qd, dtype=float))[0]
+
+        return Bodies(self.body_names, self.drag, self.n, lambda: self._coms(self.n, q)[0],
+                      velocities)
+
+    def _kernel_wind(self, t: float, q: np.ndarray,
+                     qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The kernels' (wind (n, 3 nb), drag (nb,)) for the disturbance at (t, q, q̇)."""
         assert self.wind is not None
-        if self.uniform_wind:
-            return np.ascontiguousarray(
-                np.broadcast_to(np.tile(self._uniform(t), self.nb), (self.n, 3 * self.nb)))
-        coms = self._coms(self.n, np.ascontiguousarray(q))[0]
-        return np.ascontiguousarray(
-            self.wind(t, coms.reshape(self.n, self.nb, 3)).reshape(self.n, 3 * self.nb))
+        return kernel_wind(self.wind, t, self.bodies(q, qd))
 
     def kernel_input(self, t: float, x: np.ndarray) -> np.ndarray:
         """The faulty kernel's f (n, ·): [noise (9), alive, wind at the bodies, drag]."""
@@ -214,9 +253,10 @@ class FastFaults:
         if self.noise is not None:
             f[:, 0:9] = self.noise(t)
         if self.wind is not None:
-            nb = self.nb
-            f[:, 10 : 10 + 3 * nb] = self._wind_at_bodies(t, x[:, : self.n_dof])
-            f[:, 10 + 3 * nb :] = self.drag
+            nb, k = self.nb, self.n_dof
+            wind, drag = self._kernel_wind(t, x[:, :k], x[:, k : 2 * k])
+            f[:, 10 : 10 + 3 * nb] = wind
+            f[:, 10 + 3 * nb :] = drag
         return f
 
     def actuation(self, act: Actuation) -> Actuation:
@@ -228,8 +268,7 @@ class FastFaults:
         memo = self._times_memo
         if memo is not None and memo[0] == t:
             return memo[1]
-        s = message_times(t, self.delay, self.rate, self.sampled, self.drops,
-                          (self.link_i.size,))
+        s = self.exchange.message_times(t)
         self._times_memo = (t, s)  # asked again by the same sample or evaluation
         return s
 
@@ -377,8 +416,8 @@ class FastFaults:
 
         def deriv(y: np.ndarray, ts: float) -> np.ndarray:
             y = np.ascontiguousarray(y)
-            wind = self._wind_at_bodies(ts, y[:, :k])
-            arrays = (y, thrust, torque, wind, self.drag)
+            wind, drag = self._kernel_wind(ts, y[:, :k], y[:, k : 2 * k])
+            arrays = (y, thrust, torque, wind, drag)
             return self._plant.call_block(n, arrays, [v.ctypes.data for v in arrays])
 
         for m in range(substeps):
@@ -396,8 +435,9 @@ class FastFaults:
         if self.wind is None:
             return None
         q = np.ascontiguousarray(q, dtype=float)
-        return self._drag(self.n, q, np.ascontiguousarray(qd, dtype=float),
-                          self._wind_at_bodies(t, q), self.drag)[0]
+        qd = np.ascontiguousarray(qd, dtype=float)
+        wind, drag = self._kernel_wind(t, q, qd)
+        return self._drag(self.n, q, qd, wind, drag)[0]
 
     def report(self, result: Any) -> dict[str, Any]:
         """What the faults did in this run (stored in ``result.extra["faults"]``)."""

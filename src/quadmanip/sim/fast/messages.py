@@ -1,6 +1,7 @@
 """What each agent hears: the cross-agent input w of the per-agent kernel, for the team.
 
-w_i = [−∇_i V − s(t)(L_A(p − δ))_i − (L_B ṗ)_i ; K²_α ⊙ Σ_j a_ij s_α,j], computed outside
+w_i = [−∇_i V − s(t)(L_A(p − δ))_i − (L_B ṗ)_i ; K²_α ⊙ Σ_j a_ij s_α,j] (−∇_i V: the
+push Σ_j f_ij of the team's safety filter, the potential by default), computed outside
 the kernel from the states the agents exchange: sparse products for large teams, one
 dense product W(t) x + c(t) for small ones. :class:`MessageTerms` is that part of
 :class:`~quadmanip.sim.fast.team.FastTeam`; :meth:`MessageTerms.set_graphs` swaps the
@@ -61,7 +62,8 @@ class MessageTerms:
     avoidance: tuple[float, float] | None
     k2: np.ndarray
     lambda_alpha: np.ndarray
-    avoidance_gradient: Callable[[np.ndarray, Pairs], np.ndarray]  # from PairTerms
+    # from PairTerms: (positions, pairs, t, velocities) -> −Σ_j f_ij of the safety filter
+    avoidance_gradient: Callable[..., np.ndarray]
 
     def set_graphs(self, adjacency_a: sp.spmatrix, adjacency_b: sp.spmatrix,
                    key: Any = None) -> None:
@@ -111,19 +113,20 @@ class MessageTerms:
             w_mat, const = self._linear_part(scale, alpha_d, alpha_d_rate)
             w = (w_mat @ x.reshape(-1) + const).reshape(self.n, self.m)
             if self.avoidance is not None:
-                w[:, 0:3] -= self.avoidance_gradient(q[:, 0:3], pairs)
+                w[:, 0:3] -= self.avoidance_gradient(q[:, 0:3], pairs, t, qd[:, 0:3])
             return w
-        return self._explicit_messages(scale, q, qd, alpha_d, alpha_d_rate, pairs)
+        return self._explicit_messages(scale, q, qd, alpha_d, alpha_d_rate, pairs, t)
 
     def _explicit_messages(
         self, scale: float, q: np.ndarray, qd: np.ndarray, alpha_d: np.ndarray,
-        alpha_d_rate: np.ndarray, pairs: Pairs | None,
+        alpha_d_rate: np.ndarray, pairs: Pairs | None, t: float = 0.0,
     ) -> np.ndarray:
         """w term by term, as control.position/manipulator write them (sparse for large n)."""
         positions, velocities = q[:, 0:3], qd[:, 0:3]
         w = np.empty((self.n, self.m))
         consensus = self._lap_a @ (positions - self.offsets)
-        grad = self.avoidance_gradient(positions, pairs) if pairs is not None else 0.0
+        grad = (self.avoidance_gradient(positions, pairs, t, velocities) if pairs is not None
+                else 0.0)
         w[:, 0:3] = -grad - scale * consensus - self._lap_b @ velocities
         ref_rate = -self.lambda_alpha * (q[:, 6:] - alpha_d) + alpha_d_rate
         w[:, 3:] = self.k2 * (self._arm @ (qd[:, 6:] - ref_rate))

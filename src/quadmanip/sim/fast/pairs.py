@@ -1,8 +1,10 @@
-"""Agent pairs and the avoidance term of the fast path: eqs. (42)-(44) over a pair list.
+"""Agent pairs and the safety filter of the fast path (the potential (42)-(44) by default).
 
 :class:`PairTerms` is the part of :class:`~quadmanip.sim.fast.team.FastTeam` that finds
 the pairs (every pair for small teams, a k-d tree Verlet list for large ones) and turns
-them into the avoidance gradient Σ_j ∂V_ij/∂p_i and its Hessian blocks for the Jacobian.
+them, through the team's safety filter (:mod:`quadmanip.control.safety`; the built-in
+"apf" computes the potential with :mod:`quadmanip.control.avoidance`'s code), into the
+push Σ_j f_ij on each agent's command and its Jacobian blocks (the potential's Hessian).
 Two sensing faults act here: a sensing range (``reach``: detection fades in over the
 range's outer 10 %, :func:`quadmanip.sim.faults.sensing.range_fade`) and agents that do
 no avoidance of their own (``mute``: hovering failed agents; the others still avoid them).
@@ -18,6 +20,13 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
+from quadmanip.control.safety import (
+    ArtificialPotential,
+    PairView,
+    SafetyFilter,
+    numeric_pair_jacobian,
+    pair_view,
+)
 from quadmanip.sim.faults.sensing import range_fade
 
 
@@ -32,6 +41,9 @@ class Pairs:
     tree: cKDTree | None = None
     diff: np.ndarray | None = None  # p_i − p_j, (P, 3)
     complete: bool = False  # every pair i < j (small teams), not only those within R
+    t: float = 0.0  # the evaluation's time and velocity estimates (for the safety filter)
+    velocities: np.ndarray | None = None
+    view: PairView | None = None  # what the pairs' agents know (built once, on first use)
 
     def min_distance(self, positions: np.ndarray) -> float:
         """The smallest distance between two agents (exact, also with no pair found)."""
@@ -70,6 +82,10 @@ class PairTerms:
     reach: float | None = None
     #: agents that do no avoidance of their own (None: all do)
     mute: np.ndarray | None = None
+    #: the safety filter (None with ``avoidance`` set: the potential "apf" of (R, r))
+    safety: SafetyFilter | None = None
+    safe_distance: float
+    n_dof: int
 
     def _init_pairs(self) -> None:
         if self.small:
@@ -110,40 +126,64 @@ class PairTerms:
             i, j, d2, diff = i[keep], j[keep], d2[keep], diff[keep]
         return Pairs(i, j, d2, tree, diff)
 
-    def _coefficients(self, d2: np.ndarray, slope: bool) -> tuple[np.ndarray, np.ndarray | None]:
-        """c(d²) of eq. (43), ∂V_ij/∂p_i = c (p_i − p_j), and (``slope``) dc/d(d²); with a
-        sensing range, c times its detection factor (and the product's slope)."""
-        assert self.avoidance is not None
-        big_r, r = self.avoidance
-        R2, r2 = big_r * big_r, r * r
-        inside = (d2 > r2) & (d2 < R2)
-        safe = np.where(inside, d2, 0.5 * (R2 + r2))
-        den = safe - r2
-        den3 = den * den * den
-        c = np.where(inside, 4.0 * (R2 - r2) * (safe - R2) / den3, 0.0)
-        dc = None
-        if slope:
-            dc = np.where(inside, 4.0 * (R2 - r2) * (3.0 * R2 - 2.0 * safe - r2) / (den3 * den),
-                          0.0)
-        if self.reach is not None:
-            d = np.sqrt(d2)
-            fade, dfade = range_fade(d, self.reach)
-            if dc is not None:  # d(c f)/d(d²) = c' f + c f'(d) / (2d)
-                dc = dc * fade + c * dfade / (2.0 * np.where(d > 0.0, d, 1.0))
-            c = c * fade
-        return c, dc
+    def use_filter(self, flt: SafetyFilter | None) -> None:
+        """Make ``flt`` the team's safety filter (None: none); it sets the search radius.
 
-    def avoidance_gradient(self, positions: np.ndarray, pairs: Pairs) -> np.ndarray:
-        """Σ_{j≠i} ∂V_ij/∂p_i of eq. (43), (n, 3); zeros without avoidance."""
+        A team built with ``avoidance = (R, r)`` and no filter runs the potential "apf".
+        """
+        radius = float(flt.radius) if flt is not None else self.safe_distance
+        self.safety = flt
+        self.avoidance = (radius, self.safe_distance) if flt is not None else None
+        if radius != self.search_radius:  # the Verlet skin keeps its proportion
+            self.skin *= radius / self.search_radius
+            self.search_radius = radius
+            self._candidates = None
+
+    def _filter(self) -> SafetyFilter | None:
+        if self.safety is None and self.avoidance is not None:
+            self.safety = ArtificialPotential(*self.avoidance)
+        return self.safety
+
+    def _view(self, pairs: Pairs, positions: np.ndarray) -> PairView:
+        """What the pairs' agents know of each other (built once per evaluation)."""
+        if pairs.view is None:
+            flt = self._filter()
+            velocities = pairs.velocities if flt is not None and flt.reads_velocity else None
+            if velocities is None and flt is not None and flt.reads_velocity:
+                velocities = np.zeros_like(positions)
+            pairs.view = pair_view(pairs.t, pairs.i, pairs.j, positions, velocities,
+                                   diff=pairs.diff, d2=pairs.d2)
+        return pairs.view
+
+    def _fade(self, pairs: Pairs) -> tuple[np.ndarray, np.ndarray] | None:
+        """A sensing range's detection factor per pair and its slope df/dd (None: no range)."""
+        if self.reach is None:
+            return None
+        return range_fade(np.sqrt(pairs.d2), self.reach)
+
+    def avoidance_gradient(self, positions: np.ndarray, pairs: Pairs, t: float = 0.0,
+                           velocities: np.ndarray | None = None) -> np.ndarray:
+        """−Σ_j f_ij, the safety filter's push on each agent with its sign reversed (for
+        the potential: Σ_{j≠i} ∂V_ij/∂p_i of eq. 43), (n, 3); zeros without a filter.
+
+        ``w`` subtracts it, as (45) subtracts the gradient: the built-in's numbers are
+        those of the potential's own code to the last bit.
+        """
         n = positions.shape[0]
-        if self.avoidance is None or pairs.i.size == 0:
+        flt = self._filter()
+        if flt is None or pairs.i.size == 0:
             return np.zeros((n, 3))
-        big_r = self.avoidance[0]
-        if pairs.complete and pairs.d2.min() >= big_r * big_r:
-            return np.zeros((n, 3))  # nobody within R (c = 0 for every pair)
-        c, _ = self._coefficients(pairs.d2, slope=False)
-        diff = pairs.diff if pairs.diff is not None else positions[pairs.i] - positions[pairs.j]
-        force = c[:, None] * diff
+        pairs.t, pairs.velocities, pairs.view = t, velocities, None
+        if pairs.complete and pairs.d2.min() >= self.search_radius * self.search_radius:
+            return np.zeros((n, 3))  # nobody within the filter's radius
+        push = np.asarray(flt.pair_force(self._view(pairs, positions)), dtype=float)
+        if push.shape != (pairs.i.size, 3):
+            raise ValueError(f"avoidance.kind: the safety filter's pair_force returned shape "
+                             f"{push.shape} for {pairs.i.size} pairs; it must be (P, 3)")
+        force = -push  # exactly the potential's c (p_i − p_j)
+        fade = self._fade(pairs)
+        if fade is not None:
+            force = force * fade[0][:, None]
         if pairs.complete:
             grad = self._incidence.T @ force  # eq. (44): +force on i, −force on j
         else:
@@ -155,14 +195,30 @@ class PairTerms:
             grad[self.mute] = 0.0
         return grad
 
-    def _pair_blocks(self, positions: np.ndarray, pairs: Pairs) -> np.ndarray:
-        """B_ij = ∂(∂V_ij/∂p_i)/∂p_i = c I + 2 c' d dᵀ, d = p_i − p_j, for each pair (P, 3, 3)."""
-        c, dc = self._coefficients(pairs.d2, slope=True)
-        assert dc is not None
-        d = pairs.diff if pairs.diff is not None else positions[pairs.i] - positions[pairs.j]
-        blocks = (2.0 * dc)[:, None, None] * d[:, :, None] * d[:, None, :]
-        blocks[:, [0, 1, 2], [0, 1, 2]] += c[:, None]
-        return blocks
+    def _pair_blocks(self, positions: np.ndarray,
+                     pairs: Pairs) -> tuple[np.ndarray, np.ndarray | None]:
+        """(B_p, B_v) = (−∂f_ij/∂p_i, −∂f_ij/∂v_i) per pair (P, 3, 3); for the potential
+        B_p = c I + 2 c' d dᵀ, d = p_i − p_j, its Hessian block. A filter without a
+        Jacobian of its own is differenced (control.safety.numeric_pair_jacobian)."""
+        flt = self._filter()
+        assert flt is not None
+        view = self._view(pairs, positions)
+        answer = flt.pair_jacobian(view)
+        if answer is None:
+            answer = numeric_pair_jacobian(flt, view)
+        dp, dv = answer
+        bp, bv = -np.asarray(dp, dtype=float), (None if dv is None else -np.asarray(dv, float))
+        fade = self._fade(pairs)
+        if fade is not None:  # ∂(f φ)/∂p_i = φ ∂f/∂p_i + φ'(d) f dᵀ/d
+            phi, slope = fade
+            d = np.sqrt(pairs.d2)
+            push = np.asarray(flt.pair_force(view), dtype=float)
+            unit = view.diff / np.where(d > 0.0, d, 1.0)[:, None]
+            outer = push[:, :, None] * unit[:, None, :]
+            bp = phi[:, None, None] * bp - slope[:, None, None] * outer
+            if bv is not None:
+                bv = phi[:, None, None] * bv
+        return bp, bv
 
     def _row_weights(self, pairs: Pairs) -> tuple[Any, Any]:
         """(for row i, for row j) of each pair: 0 where that agent does no avoidance."""
@@ -173,24 +229,37 @@ class PairTerms:
 
     def add_hessian_dense(self, dw: np.ndarray, positions: np.ndarray, pairs: Pairs,
                           flat: dict[str, np.ndarray]) -> None:
-        """Add the potential's part of ∂w/∂x to the dense ``dw`` (small teams, all pairs)."""
-        blocks = self._pair_blocks(positions, pairs)
+        """Add the filter's part of ∂w/∂x to the dense ``dw`` (small teams, all pairs);
+        ``flat``: where each pair's 3×3 position block goes (velocity blocks: n_dof on)."""
         wi, wj = self._row_weights(pairs)
         out = dw.reshape(-1)
-        for key, value in (("ii", -wi * blocks), ("ij", wi * blocks), ("jj", -wj * blocks),
-                           ("ji", wj * blocks)):
-            np.add.at(out, flat[key].ravel(), np.broadcast_to(value, blocks.shape).ravel())
+        for shift, blocks in zip((0, self.n_dof), self._pair_blocks(positions, pairs),
+                                 strict=True):
+            if blocks is None:
+                continue
+            for key, value in (("ii", -wi * blocks), ("ij", wi * blocks),
+                               ("jj", -wj * blocks), ("ji", wj * blocks)):
+                np.add.at(out, flat[key].ravel() + shift,
+                          np.broadcast_to(value, blocks.shape).ravel())
 
     def hessian_sparse(self, positions: np.ndarray, pairs: Pairs) -> sp.csr_matrix:
-        """∂w_f/∂p from the potential: +B_ij off the diagonal, −Σ_j B_ij on it."""
+        """∂w_f/∂x from the filter: +B_ij off the diagonal, −Σ_j B_ij on it (positions, and
+        velocities for a filter that reads them)."""
         n, m, width = self.n, self.m, self.width
-        blocks = self._pair_blocks(positions, pairs)
         wi, wj = self._row_weights(pairs)
-        bi = np.broadcast_to(wi * blocks, blocks.shape)
-        bj = np.broadcast_to(wj * blocks, blocks.shape)
         a, b = np.meshgrid(np.arange(3), np.arange(3), indexing="ij")
         i, j = pairs.i[:, None, None], pairs.j[:, None, None]
         rows = np.concatenate([i * m + a, i * m + a, j * m + a, j * m + a]).ravel()
-        cols = np.concatenate([i * width + b, j * width + b, j * width + b, i * width + b]).ravel()
-        vals = np.concatenate([-bi, bi, -bj, bj]).ravel()
-        return sp.coo_matrix((vals, (rows, cols)), shape=(n * m, n * width)).tocsr()
+        out = sp.csr_matrix((n * m, n * width))
+        for shift, blocks in zip((0, self.n_dof), self._pair_blocks(positions, pairs),
+                                 strict=True):
+            if blocks is None:
+                continue
+            bi = np.broadcast_to(wi * blocks, blocks.shape)
+            bj = np.broadcast_to(wj * blocks, blocks.shape)
+            cols = np.concatenate([i * width + b, j * width + b, j * width + b,
+                                   i * width + b]).ravel() + shift
+            vals = np.concatenate([-bi, bi, -bj, bj]).ravel()
+            part = sp.coo_matrix((vals, (rows, cols)), shape=(n * m, n * width)).tocsr()
+            out = part if shift == 0 else out + part
+        return out

@@ -23,7 +23,7 @@ import numpy as np
 
 from quadmanip.sim.fast.team import Pairs
 from quadmanip.sim.result import Event
-from quadmanip.sim.team import Signals
+from quadmanip.sim.signals import Signals
 
 SERIES = ("time", "state", "euler_desired", "rotor_thrusts", "joint_torques",
           "joint_targets", "saturated", "joint_saturated")

@@ -18,17 +18,17 @@ import numpy as np
 
 from quadmanip.sim.fast.record import Recorder
 from quadmanip.sim.fast.team import FastTeam, Pairs
-from quadmanip.sim.integrate import (
-    _RK4,
-    SOLVERS,
-    Progress,
-    _first_bad_time,
-    _sample_times,
-    _ScipyStepper,
-    _Stepper,
-)
 from quadmanip.sim.monitor import DIVERGENCE_BOUND, Monitor
 from quadmanip.sim.result import Event
+from quadmanip.sim.stepping import (
+    SOLVERS,
+    Progress,
+    RK4Stepper,
+    ScipyStepper,
+    Stepper,
+    first_bad_time,
+    sample_times,
+)
 
 JACOBIAN_METHODS = ("LSODA", "BDF", "Radau")
 
@@ -113,7 +113,7 @@ def run_continuous_fast(
         faults.start(0.0, x0)
         max_step = faults.max_step(max_step)
         ends = [*faults.breakpoints(t_end), t_end]
-    samples = _sample_times(t_end, sample_dt)
+    samples = sample_times(t_end, sample_dt)
     rec.record(0.0, x0, team.derivative(0.0, x0)[1], _pairs(team, x0))
     next_sample = 1
     if _maybe_event(x0, monitor, _pairs(team, x0)):
@@ -122,13 +122,13 @@ def run_continuous_fast(
             rec.stop(event)
             return rec
 
-    def make_stepper(t0: float, y0: np.ndarray, t1: float) -> _Stepper:
+    def make_stepper(t0: float, y0: np.ndarray, t1: float) -> Stepper:
         if method == "RK4":
-            return _RK4(fun, y0, t1, fixed_dt, t0)
+            return RK4Stepper(fun, y0, t1, fixed_dt, t0)
         solver = SOLVERS[method](
             fun, t0, y0, t1, rtol=rtol, atol=atol, max_step=max_step, jac=jac
         )
-        return _ScipyStepper(solver)
+        return ScipyStepper(solver)
 
     segment = 0
     stepper = make_stepper(0.0, x0.ravel(), ends[0])
@@ -168,7 +168,7 @@ def run_continuous_fast(
                 event = monitor.check(t_new, x_new)
             t_stop = t_new
             if event is not None:
-                t_stop = _first_bad_time(
+                t_stop = first_bad_time(
                     interp, t_old, t_new, lambda t: monitor.check(t, state_at(t)) is not None
                 )
                 event = monitor.check(t_stop, state_at(t_stop)) or event
@@ -226,6 +226,7 @@ def run_sampled_fast(
     log_every = max(1, int(round(sample_dt / period)))
     x = np.ascontiguousarray(x0, dtype=float).copy()
     z: np.ndarray | None = None  # filter state of φ_d: φ̇_d = (φ_d − z)/τ
+    memory: np.ndarray | None = None  # the law's memory at this sample (None: none yet)
     blend = 1.0 - math.exp(-period / team.tau)
     par_on = team.sampled_parameters(team.tau, rate_on=True)
     par_off = team.sampled_parameters(team.tau, rate_on=False)
@@ -241,14 +242,21 @@ def run_sampled_fast(
             pairs = _pairs(team, x)
             if k > 0 and x.shape[0] > 1:
                 _track_min_distance(rec, pairs)
+            if team.memory_size and memory is None:
+                # first sample: the law's memory at its start value (LawOutput.memory_start)
+                start = team.law_step(t, x, None, par_off, pairs)[2]
+                assert start is not None
+                memory = start.copy()
             if use_desired_rate and z is None:
                 # first sample: the filter starts at rest on φ_d, so φ̇_d = 0
-                first = team.control(t, x, None, par_off, pairs)
+                first = team.control(t, x, None, par_off, pairs, memory)
                 z = first.control.euler_desired.copy()
             if use_desired_rate:
-                sig = team.control(t, x, z, par_on, pairs)
+                sig, memory_next, _ = team.law_step(t, x, z, par_on, pairs, memory)
             else:
-                sig = team.control(t, x, None, par_off, pairs)
+                sig, memory_next, _ = team.law_step(t, x, None, par_off, pairs, memory)
+            if memory_next is not None:
+                memory = memory_next.copy()
             if z is not None:
                 # the same first-order filter as the continuous runs, discretised exactly
                 z = z + blend * (sig.control.euler_desired - z)

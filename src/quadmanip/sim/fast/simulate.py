@@ -9,13 +9,14 @@ from typing import Any
 
 import numpy as np
 
+from quadmanip.control.laws import make_law
 from quadmanip.scenario.schema import Scenario
 from quadmanip.sim.fast.build import build_fast_team, check_control_rate_fast
 from quadmanip.sim.fast.record import PairStats, Recorder, sample_bytes
 from quadmanip.sim.fast.run import run_continuous_fast, run_sampled_fast, sampled_log_count
-from quadmanip.sim.integrate import Progress, _sample_times
 from quadmanip.sim.monitor import Monitor
 from quadmanip.sim.result import Result
+from quadmanip.sim.stepping import Progress, sample_times
 
 #: Up to this many agents the Result carries the dense adjacency (as the reference path);
 #: above, a scipy.sparse matrix (n × n dense would be 800 MB at n = 10,000).
@@ -28,13 +29,15 @@ def log_capacity(scenario: Scenario) -> int:
     """How many samples the run logs (its logging grid), before any early stop."""
     ctl, out = scenario.control, scenario.output
     if ctl.rate is None:
-        return len(_sample_times(scenario.duration, out.sample_dt)) + 1
+        return len(sample_times(scenario.duration, out.sample_dt)) + 1
     return sampled_log_count(scenario.duration, ctl.rate, out.sample_dt)
 
 
 def estimated_log_bytes(scenario: Scenario, n_dof: int = 8, n_joints: int = 2) -> int:
     """What the logged samples would take in memory (for output.stream = "auto")."""
-    width = 2 * n_dof + (3 if scenario.control.rate is None else 0)
+    width = 2 * n_dof
+    if scenario.control.rate is None:  # the φ_d filter and the law's memory are logged too
+        width += 3 + make_law(scenario.control.law).memory_size(n_dof)
     return log_capacity(scenario) * sample_bytes(scenario.n_agents, width, n_joints)
 
 
@@ -102,7 +105,7 @@ def simulate_fast(scenario: Scenario, progress: Progress | None = None,
     series = rec.series()
     extra: dict[str, Any] = {
         "min_step_distance": _min_step_distance(rec),
-        "backend": "fast",
+        "backend": "compiled",  # C kernels (sim/fast/native.py); summary.json says so
         "jacobian_evaluations": rec.jacobian_evaluations,
         "build_time": build_time,
         "pair_stats": rec.pair_stats,

@@ -1,21 +1,25 @@
-"""The per-agent closed loop as CasADi expressions: model + the three laws + actuators.
+"""The per-agent closed loop as CasADi expressions: model terms, a law, actuators, plant.
 
-Everything one agent computes from its own state and the messages it receives is written
-once, symbolically, for one agent; the cross-agent sums (the Laplacian consensus terms,
-the avoidance gradient and the K²_α arm coupling) come in as one input vector ``w`` per
-agent and are computed outside, sparsely, for the whole team (:mod:`.team`).
+Everything one agent computes from its own state and the messages it receives is composed
+here, symbolically, for one agent: the model terms M, C, G (:func:`lean_terms`) → the
+control law chosen by name (:mod:`quadmanip.control.laws`, written once in CasADi; the
+paper's simplified law (76)-(78) by default) → the allocation (70) with the rotor and
+joint limits → the plant, generalised force (34) and q̈ = M⁻¹(u − C q̇ − G) (22). The
+cross-agent sums (the Laplacian consensus terms, the avoidance gradient and the K²_α arm
+coupling) come in as one input vector ``w`` per agent and are computed outside, sparsely,
+for the whole team (:mod:`.team`).
 
-The formulas are those of the reference path, term by term and in the same order:
-``quadmanip.control.scheme.DistributedController`` (simplified law (76)-(78)),
-``quadmanip.model.actuation.allocate`` (70) with the rotor and joint limits of
-``quadmanip.sim.plant.Actuators``, ``generalized_force`` (34), and q̈ = M⁻¹(u − C q̇ − G)
-(22). Only the evaluation order of floating-point sums differs, so the two paths agree
-to round-off (tests/integration/test_fast_path.py).
+The allocation and plant are those of the reference path term by term
+(``quadmanip.model.actuation.allocate`` (70) with the limits of
+``quadmanip.sim.plant.Actuators``, ``generalized_force`` (34)), and the paper's laws
+those of ``quadmanip.control.scheme``: only the evaluation order of floating-point sums
+differs, so the two paths agree to round-off (tests/integration/test_fast_path.py).
 
 Inputs of the functions built here (one agent):
 
 * ``q``, ``qd`` (k = 6 + p each), ``z`` (3): the filter state of φ_d (continuous runs) or
-  the previous sample's φ_d (sampled runs);
+  the previous sample's φ_d (sampled runs); ``m``: the law's memory, when it has one (in
+  the state x of continuous runs, an input and an output of sampled ones);
 * ``w`` (3 + p): [−Σ_j ∂V_ij/∂p_i − s·(L_A(p − δ))_i − (L_B ṗ)_i ; K²_α ⊙ Σ_j a_ij s_α,j];
 * ``ref`` (2p): [α_d(t), α̇_d(t)];
 * ``par``: the gains and limits, see :func:`parameter_vector`.
@@ -23,47 +27,79 @@ Inputs of the functions built here (one agent):
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
 
+from quadmanip.control.laws import (
+    COMMON_PARAMETERS,
+    AgentLaw,
+    AgentSymbols,
+    LawOutput,
+    make_law,
+)
 from quadmanip.model.actuation import mixer_matrix
+from quadmanip.model.lean import LeanTerms, lean_terms
 from quadmanip.model.spec import AerialManipulatorSpec
 from quadmanip.model.symbolic import (
-    sx_axis_angle,
     sx_euler_rate_matrix,
     sx_rotation_body,
     symbolic_bodies,
 )
+from quadmanip.registry import PluginError
 
-#: Parameter layout: name -> length as a function of p (number of joints).
-PARAMETERS = (
-    ("k_p", 3), ("k_phi", 3), ("lambda_phi", 3), ("k_alpha1", -1), ("lambda_alpha", -1),
-    ("feedforward", 1), ("rate_on", 1), ("memory_time", 1),
-    ("thrust_low", 1), ("thrust_high", 1), ("torque_limit", 1),
-)
+__all__ = [
+    "PARAMETERS", "ClosedLoopSymbols", "LeanTerms", "closed_loop_symbols",
+    "continuous_functions", "drag_generalized_force", "fault_input_size", "lean_terms",
+    "mass_function", "parameter_size", "parameter_vector", "plant_acceleration",
+    "sampled_functions", "wind_functions",
+]
+
+#: Parameter layout common to every law: name -> length (−1: one per joint, p); a law's
+#: own entries (``AgentLaw.parameters``) follow them.
+PARAMETERS = COMMON_PARAMETERS
+
+Law = str | AgentLaw
 
 
-def parameter_size(p: int) -> int:
-    return sum(p if size < 0 else size for _, size in PARAMETERS)
+def _law(law: Law) -> AgentLaw:
+    return make_law(law) if isinstance(law, str) else law
 
 
-def parameter_vector(p: int, **values: object) -> np.ndarray:
-    """The ``par`` input from named values (gains as arrays; limits ±inf when absent)."""
+def _layout(p: int, law: Law | None) -> list[tuple[str, int, object]]:
+    """(name, length, default) of every entry of ``par``, in order."""
+    out: list[tuple[str, int, object]] = [
+        (name, p if size < 0 else size, None) for name, size in PARAMETERS
+    ]
+    if law is not None:
+        for name, extra in _law(law).parameters.items():
+            if any(name == have for have, _, _ in out):
+                raise PluginError(f"control.law: parameter {name!r} is a common one; "
+                                  "choose another name")
+            out.append((name, p if extra.size < 0 else extra.size, extra.default))
+    return out
+
+
+def parameter_size(p: int, law: Law | None = None) -> int:
+    return sum(length for _, length, _ in _layout(p, law))
+
+
+def parameter_vector(p: int, law: Law | None = None, **values: object) -> np.ndarray:
+    """The ``par`` input from named values (gains as arrays; limits ±inf when absent);
+    the law's own entries take their defaults where ``values`` has none."""
     out = []
-    for name, size in PARAMETERS:
-        length = p if size < 0 else size
-        value = np.broadcast_to(np.asarray(values[name], dtype=float), (length,))
-        out.append(value)
+    for name, length, default in _layout(p, law):
+        value = values[name] if name in values or default is None else default
+        out.append(np.broadcast_to(np.asarray(value, dtype=float), (length,)))
     return np.concatenate(out) if out else np.zeros(0)
 
 
-def _split_parameters(par: ca.SX, p: int) -> dict[str, ca.SX]:
+def _split_parameters(par: ca.SX, p: int, law: Law | None = None) -> dict[str, ca.SX]:
     out: dict[str, ca.SX] = {}
     k = 0
-    for name, size in PARAMETERS:
-        length = p if size < 0 else size
+    for name, length, _ in _layout(p, law):
         out[name] = par[k : k + length]
         k += length
     return out
@@ -104,77 +140,6 @@ def _cholesky_solve(m: ca.SX, b: ca.SX) -> ca.SX:
 
 
 @dataclass
-class LeanTerms:
-    """M, C (Christoffel, eq. 31), G and the bias C q̇ + G of one agent, as CasADi SX."""
-
-    mass: ca.SX
-    coriolis: ca.SX
-    gravity: ca.SX
-    bias: ca.SX
-
-
-def lean_terms(spec: AerialManipulatorSpec, q: ca.SX, qd: ca.SX) -> LeanTerms:
-    """The same M, C, G as :func:`quadmanip.model.symbolic.build_symbolic_model`, cheaper.
-
-    Mathematically identical, fewer operations (about 3.3k instead of 7.7k for M, C, G):
-
-    * body angular velocities by the chain rule ω_child = R_jointᵀ ω_parent + a α̇ with
-      ω_quad = Q φ̇ (eq. 3, errata 2), instead of differentiating R_bᵀ Ṙ_b symbolically;
-    * M does not depend on p, and yaw enters only through the rows and columns of p:
-      with com_b = p + Rz(ψ) f_b(φ, θ, α), J_v = Rz [Rzᵀ, J⁰] so M = Tᵀ M⁰ T with
-      T = blockdiag(Rz(ψ)ᵀ, I) and M⁰ the mass matrix at p = 0, ψ = 0;
-    * the Christoffel sums c_ij = ½ Σ_k (∂_k m_ij + ∂_j m_ik − ∂_i m_jk) q̇_k from one
-      sparse Jacobian of M, skipping the structural zeros;
-    * the bias C q̇ + G by Kane's equations, Σ_b m J_vᵀ(J̇_v q̇ + g e3) + J_ωᵀ(I J̇_ω q̇ +
-      ω × I ω), which needs no C at all (used by the plant).
-    """
-    n = spec.n_dof
-    bodies = symbolic_bodies(spec, q)
-    qm = sx_euler_rate_matrix(q[3], q[4])
-    jac_w = [ca.horzcat(ca.SX.zeros(3, 3), qm, ca.SX.zeros(3, n - 6))]
-    for j, link in enumerate(spec.links):
-        rj = sx_axis_angle(np.array(link.joint.axis), q[6 + j])
-        col = ca.SX.zeros(3, n)
-        col[:, 6 + j] = ca.DM(link.joint.axis)
-        jac_w.append(rj.T @ jac_w[-1] + col)
-    if spec.component is not None:
-        jac_w.append(jac_w[-1])  # rigidly held by the last link
-    frame = ca.vertcat(q[0], q[1], q[2], q[5])
-    mass0 = ca.SX.zeros(n, n)
-    potential = ca.SX(0)
-    bias = ca.SX.zeros(n)
-    gravity_dir = ca.DM([0.0, 0.0, spec.gravity])
-    for body, jw in zip(bodies, jac_w, strict=True):
-        jv = ca.jacobian(body.com, q)
-        jv0 = ca.substitute(jv, frame, ca.DM.zeros(4))
-        inertia = ca.DM(body.inertia)
-        mass0 += body.mass * (jv0.T @ jv0) + jw.T @ inertia @ jw
-        potential += body.mass * spec.gravity * body.com[2]
-        vel = jv @ qd
-        acc = ca.jtimes(vel, q, qd)
-        omega = jw @ qd
-        omega_dot = ca.jtimes(omega, q, qd)
-        bias += body.mass * (jv.T @ (acc + gravity_dir)) + jw.T @ (
-            inertia @ omega_dot + ca.cross(omega, inertia @ omega)
-        )
-    rz = sx_axis_angle(np.array([0.0, 0.0, 1.0]), q[5])
-    t = ca.diagcat(rz.T, ca.SX.eye(n - 3))
-    mass = t.T @ mass0 @ t
-    dm = ca.jacobian(ca.vec(mass), q)  # dm[i + n j, k] = ∂m_ij/∂q_k
-    cor = ca.SX.zeros(n, n)
-    for i in range(n):
-        for j in range(n):
-            acc_ij = ca.SX(0)
-            for k in range(n):
-                term = dm[i + n * j, k] + dm[i + n * k, j] - dm[j + n * k, i]
-                if not term.is_zero():
-                    acc_ij = acc_ij + term * qd[k]
-            cor[i, j] = 0.5 * acc_ij
-    gravity = ca.gradient(potential, q)
-    return LeanTerms(mass, cor, gravity, bias)
-
-
-@dataclass
 class ClosedLoopSymbols:
     """Symbols and expressions of one agent's closed loop."""
 
@@ -192,17 +157,10 @@ class ClosedLoopSymbols:
     qdd: ca.SX
     u: ca.SX  # desired generalised force [u_f; u_τ; u_α] before allocation
     f: ca.SX | None = None  # a faulty kernel's fault input (closed_loop_symbols)
-
-
-def _desired_attitude(force: ca.SX, yaw: ca.SX) -> ca.SX:
-    """quadmanip.control.attitude.desired_attitude for one agent."""
-    ux, uy, uz = force[0], force[1], force[2]
-    norm = ca.sqrt(ux * ux + uy * uy + uz * uz)
-    cp, sp = ca.cos(yaw), ca.sin(yaw)
-    safe = ca.if_else(norm > 0, norm, 1.0)
-    theta_d = ca.asin(ca.fmin(ca.fmax((ux * cp + uy * sp) / safe, -1.0), 1.0))
-    phi_d = ca.atan2(ux * sp - uy * cp, uz)
-    return ca.vertcat(phi_d, theta_d, 0.0)
+    memory: ca.SX = field(default_factory=lambda: ca.SX(0, 1))  # the law's memory m
+    memory_out: ca.SX = field(default_factory=lambda: ca.SX(0, 1))  # ṁ, or the next m
+    memory_start: ca.SX = field(default_factory=lambda: ca.SX(0, 1))  # m at the start
+    gains: Mapping[str, ca.SX] | None = None  # par by name
 
 
 def plant_acceleration(
@@ -238,62 +196,70 @@ def drag_generalized_force(spec: AerialManipulatorSpec, q: ca.SX, qd: ca.SX, win
     return out
 
 
-def closed_loop_symbols(spec: AerialManipulatorSpec, faulty: bool = False,
-                        sensed: bool = False) -> ClosedLoopSymbols:
-    """One agent's controller, actuators and plant (the simplified law (76)-(78)).
+def _checked(out: LawOutput, law: AgentLaw, k: int, n_mem: int, sampled: bool) -> LawOutput:
+    """The law's output, its shapes checked (one line naming the law and the field)."""
+    where = f"control.law: {type(law).__name__} ({type(law).__module__})"
+    if not isinstance(out, LawOutput):
+        raise PluginError(f"{where}: build() must return a LawOutput, got {type(out).__name__}")
+    memory = out.memory_next if sampled else out.memory_rate
+    need: list[tuple[str, ca.SX | None, int]] = [
+        ("u", out.u, k), ("euler_desired", out.euler_desired, 3)]
+    if n_mem:
+        need.append(("memory_next" if sampled else "memory_rate", memory, n_mem))
+        if out.memory_start is not None:
+            need.append(("memory_start", out.memory_start, n_mem))
+    for name, value, size in need:
+        if value is None or not isinstance(value, ca.SX) or value.shape != (size, 1):
+            got = "None" if value is None else getattr(value, "shape", type(value).__name__)
+            raise PluginError(f"{where}: LawOutput.{name} must be an SX column of {size} "
+                              f"entries, got {got}")
+    return out
 
-    ``faulty`` adds the input ``f`` = [e (9), alive, wind (3 nb), drag (nb)]: the rotor
-    thrusts and joint torques are multiplied by ``alive`` (0: a falling agent), and the
-    drag Σ_b J_v,bᵀ k_b (w_b − v_b) enters the plant. With ``sensed`` the controller (its
-    model terms, laws and allocation) sees q + [e_p, e_φ, 0], q̇ + [e_ṗ, 0] and the plant
-    the true state; without, e is not used.
+
+def closed_loop_symbols(spec: AerialManipulatorSpec, faulty: bool = False,
+                        sensed: bool = False, law: Law = "simplified",
+                        sampled: bool = False) -> ClosedLoopSymbols:
+    """One agent's controller (the law ``law``), actuators and plant.
+
+    ``sampled``: the law runs at a fixed rate (its memory steps: ``memory_out`` is its
+    next value) rather than continuously (``memory_out`` is ṁ). ``faulty`` adds the input
+    ``f`` = [e (9), alive, wind (3 nb), drag (nb)]: the rotor thrusts and joint torques
+    are multiplied by ``alive`` (0: a falling agent), and the drag Σ_b J_v,bᵀ k_b (w_b − v_b)
+    enters the plant. With ``sensed`` the controller (its model terms, law and allocation)
+    sees q + [e_p, e_φ, 0], q̇ + [e_ṗ, 0] and the plant the true state; without, e is not
+    used.
     """
+    agent_law = _law(law)
     k = spec.n_dof
     p = spec.n_joints
+    n_mem = int(agent_law.memory_size(k))
     q_true = ca.SX.sym("q", k)
     qd_true = ca.SX.sym("qd", k)
     z = ca.SX.sym("z", 3)
     w = ca.SX.sym("w", 3 + p)
     ref = ca.SX.sym("ref", 2 * p)
-    par = ca.SX.sym("par", parameter_size(p))
+    par = ca.SX.sym("par", parameter_size(p, agent_law))
+    memory = ca.SX.sym("m", n_mem)
     f = ca.SX.sym("f", fault_input_size(spec)) if faulty else None
-    g = _split_parameters(par, p)
+    g = _split_parameters(par, p, agent_law)
     q, qd = q_true, qd_true  # what the controller sees (own symbols when it is sensed)
     if f is not None and sensed:
         q, qd = ca.SX.sym("qc", k), ca.SX.sym("qdc", k)
     terms = lean_terms(spec, q, qd)
     mass, cor, grav = terms.mass, terms.coriolis, terms.gravity
-    ps, fs, js = slice(0, 3), slice(3, 6), slice(6, k)
 
-    # position, (76): coupling + G1 − ∇V − consensus − velocity consensus − K_p ṗ
-    coupling_f = cor[ps, 3:] @ qd[3:]
-    velocities = qd[ps]
-    u_f = coupling_f + grav[ps] + w[0:3] - g["k_p"] * velocities
-
-    # attitude, (63)-(64)/(77)
-    euler, euler_rate = q[fs], qd[fs]
-    euler_d = _desired_attitude(u_f, euler[2])
-    euler_d_rate = g["rate_on"] * (euler_d - z) / g["memory_time"]
-    ref_rate = -g["lambda_phi"] * (euler - euler_d) + g["feedforward"] * euler_d_rate
-    ref_acc = -g["lambda_phi"] * (euler_rate - euler_d_rate)
-    s_phi = euler_rate - ref_rate
-    coupling_phi = cor[fs, ps] @ qd[ps] + cor[fs, js] @ qd[js]
-    u_tau = (
-        coupling_phi + grav[fs] + mass[fs, fs] @ ref_acc + cor[fs, fs] @ ref_rate
-        - g["k_phi"] * s_phi
-    )
-
-    # manipulator, (71)-(72)/(78); the neighbour sum K²_α Σ_j s_α,j is w[3:]
-    alpha, alpha_rate = q[js], qd[js]
-    alpha_d, alpha_d_rate = ref[0:p], ref[p : 2 * p]
-    a_ref_rate = -g["lambda_alpha"] * (alpha - alpha_d) + alpha_d_rate
-    a_ref_acc = -g["lambda_alpha"] * (alpha_rate - alpha_d_rate)
-    s_alpha = alpha_rate - a_ref_rate
-    coupling_a = cor[js, 0:6] @ qd[0:6]
-    u_alpha = (
-        coupling_a + grav[js] + mass[js, js] @ a_ref_acc + cor[js, js] @ a_ref_rate
-        - g["k_alpha1"] * s_alpha + w[3:]
-    )
+    # the law: u = [u_f; u_τ; u_α], φ_d and its memory
+    me = AgentSymbols(q=q, qd=qd, memory=memory, w=w, ref=ref, gains=g, terms=terms,
+                      euler_memory=z, sampled=sampled, n_joints=p)
+    out = _checked(agent_law.build(me), agent_law, k, n_mem, sampled)
+    u_f, u_tau, u_alpha = out.u[0:3], out.u[3:6], out.u[6:k]
+    euler_d = out.euler_desired
+    memory_out = memory_start = ca.SX(0, 1)
+    if n_mem:
+        chosen = out.memory_next if sampled else out.memory_rate
+        assert chosen is not None  # _checked
+        memory_out = chosen
+        memory_start = out.memory_start if out.memory_start is not None else ca.SX.zeros(n_mem)
 
     # allocation (70) and limits
     rot = sx_rotation_body(q[3], q[4], q[5])
@@ -312,8 +278,10 @@ def closed_loop_symbols(spec: AerialManipulatorSpec, faulty: bool = False,
         if sensed:  # the controller's estimate: q + [e_p, e_φ, 0], q̇ + [e_ṗ, 0]
             seen = [q_true + ca.vertcat(f[0:6], ca.SX.zeros(p)),
                     qd_true + ca.vertcat(f[6:9], ca.SX.zeros(3 + p))]
-            euler_d, thrust_raw, thrust, u_alpha, torque, u_f, u_tau = ca.substitute(
-                [euler_d, thrust_raw, thrust, u_alpha, torque, u_f, u_tau], [q, qd], seen)
+            (euler_d, thrust_raw, thrust, u_alpha, torque, u_f, u_tau, memory_out,
+             memory_start) = ca.substitute(
+                [euler_d, thrust_raw, thrust, u_alpha, torque, u_f, u_tau, memory_out,
+                 memory_start], [q, qd], seen)
         thrust, torque = f[9] * thrust, f[9] * torque  # the actuation mask
         u = _applied_force(spec, q_true, thrust, torque) + drag_generalized_force(
             spec, q_true, qd_true, f[10 : 10 + 3 * nb], f[10 + 3 * nb :])
@@ -324,30 +292,41 @@ def closed_loop_symbols(spec: AerialManipulatorSpec, faulty: bool = False,
             qdd = _cholesky_solve(mass, u - cor @ qd - grav)
     return ClosedLoopSymbols(
         q_true, qd_true, z, w, ref, par, euler_d, thrust_raw, thrust, u_alpha, torque, qdd,
-        ca.vertcat(u_f, u_tau, u_alpha), f,
+        ca.vertcat(u_f, u_tau, u_alpha), f, memory, memory_out, memory_start, g,
     )
 
 
 def continuous_functions(
     spec: AerialManipulatorSpec, filtered: bool, faulty: bool = False, sensed: bool = False,
+    law: Law = "simplified",
 ) -> tuple[ca.Function, ca.Function, ca.Function]:
-    """(rhs, jac, mass) of one agent's continuous closed loop, state x = [q, q̇(, z_φ)].
+    """(rhs, jac, mass) of one agent's continuous closed loop, state x = [q, q̇(, z_φ)(, m)].
 
-    rhs(x, w, ref, par) -> (ẋ, φ_d, thrust, thrust_raw, torque, torque_raw, u)
+    rhs(x, w, ref, par) -> (ẋ, φ_d, thrust, thrust_raw, torque, torque_raw, u(, m_start))
     jac(x, w, ref, par) -> (∂ẋ/∂x, ∂ẋ/∂w), structurally sparse.
     With ``filtered``, ż = (φ_d − z)/τ with τ = par.memory_time; without, z is absent
-    and φ̇_d = 0 (rate_on = 0). ``faulty`` (and ``sensed``) add the fault input ``f`` of
-    :func:`closed_loop_symbols` as a fifth argument (names cl_rhs_F…, cl_jac_F…).
+    and φ̇_d = 0 (rate_on = 0). A law with memory m adds it to the state (ṁ from the
+    law) and its start value m_start as a last output (evaluated at the initial state).
+    ``faulty`` (and ``sensed``) add the fault input ``f`` of :func:`closed_loop_symbols`
+    as a fifth argument (names cl_rhs_F…, cl_jac_F…).
     """
-    s = closed_loop_symbols(spec, faulty, sensed)
-    g = _split_parameters(s.par, spec.n_joints)
+    s = closed_loop_symbols(spec, faulty, sensed, law)
+    assert s.gains is not None
     outs = [s.euler_desired, s.thrust, s.thrust_raw, s.torque, s.torque_raw, s.u]
+    names_out = ["xdot", "euler_d", "thrust", "thrust_raw", "torque", "torque_raw", "u"]
+    if s.memory.numel():
+        outs.append(s.memory_start)
+        names_out.append("memory_start")
+    parts = [s.q, s.qd, s.z, s.memory] if filtered else [s.q, s.qd, s.memory]
     if filtered:
-        x = ca.vertcat(s.q, s.qd, s.z)
-        outs = [ca.vertcat(s.qd, s.qdd, (s.euler_desired - s.z) / g["memory_time"]), *outs]
+        x = ca.vertcat(s.q, s.qd, s.z, s.memory)
+        xdot = ca.vertcat(s.qd, s.qdd, (s.euler_desired - s.z) / s.gains["memory_time"],
+                          s.memory_out)
+        outs = [xdot, *outs]
     else:  # no filter state: z = 0 (and rate_on = 0, so φ̇_d = 0)
-        x = ca.vertcat(s.q, s.qd)
-        outs = ca.substitute([ca.vertcat(s.qd, s.qdd), *outs], [s.z], [ca.SX.zeros(3)])
+        x = ca.vertcat(s.q, s.qd, s.memory)
+        outs = ca.substitute([ca.vertcat(s.qd, s.qdd, s.memory_out), *outs], [s.z],
+                             [ca.SX.zeros(3)])
     opts = {"cse": True}
     tag = "f" if filtered else "z"
     if s.f is not None:
@@ -355,14 +334,14 @@ def continuous_functions(
     args, names = [x, s.w, s.ref, s.par], ["x", "w", "ref", "par"]
     if s.f is not None:
         args, names = [*args, s.f], [*names, "f"]
-    rhs = ca.Function(
-        f"cl_rhs_{tag}", args, outs, names,
-        ["xdot", "euler_d", "thrust", "thrust_raw", "torque", "torque_raw", "u"], opts,
-    )
+    rhs = ca.Function(f"cl_rhs_{tag}", args, outs, names, names_out, opts)
     xd = outs[0]
+    # ∂ẋ/∂x block by block of the state's parts: CasADi's own choice for the whole x can
+    # be far larger (three joints, full law: 196k instructions against 60k), and its C
+    # then takes the compiler minutes; where it is not larger it is the same expression
+    jx = ca.horzcat(*[ca.jacobian(xd, part) for part in parts if part.numel()])
     jac = ca.Function(
-        f"cl_jac_{tag}", args, [ca.jacobian(xd, x), ca.jacobian(xd, s.w)], names,
-        ["jx", "jw"], opts,
+        f"cl_jac_{tag}", args, [jx, ca.jacobian(xd, s.w)], names, ["jx", "jw"], opts,
     )
     return rhs, jac, mass_function(spec)
 
@@ -420,22 +399,26 @@ def mass_function(spec: AerialManipulatorSpec) -> ca.Function:
 
 
 def sampled_functions(
-    spec: AerialManipulatorSpec,
+    spec: AerialManipulatorSpec, law: Law = "simplified",
 ) -> tuple[ca.Function, ca.Function, ca.Function]:
     """(control, plant_step, mass) for sampled-data control with a zero-order hold.
 
-    control(q, q̇, w, z, ref, par) -> (thrust, thrust_raw, torque, torque_raw, φ_d, u), z the
-    previous sample's φ_d; plant_step(x, thrust, torque, h) -> x after one classical RK4
-    step of the plant under held actuator commands (integrate.run_sampled's sub-step).
+    control(q, q̇, w, z, ref, par(, m)) -> (thrust, thrust_raw, torque, torque_raw, φ_d, u
+    (, m_next, m_start)), z the previous sample's φ_d filter state and m the law's memory
+    (a law with memory only); plant_step(x, thrust, torque, h) -> x after one classical
+    RK4 step of the plant under held actuator commands (integrate.run_sampled's sub-step).
     """
-    s = closed_loop_symbols(spec)
+    s = closed_loop_symbols(spec, law=law, sampled=True)
     opts = {"cse": True}
-    control = ca.Function(
-        "cl_control", [s.q, s.qd, s.w, s.z, s.ref, s.par],
-        [s.thrust, s.thrust_raw, s.torque, s.torque_raw, s.euler_desired, s.u],
-        ["q", "qd", "w", "z", "ref", "par"],
-        ["thrust", "thrust_raw", "torque", "torque_raw", "euler_d", "u"], opts,
-    )
+    args = [s.q, s.qd, s.w, s.z, s.ref, s.par]
+    names = ["q", "qd", "w", "z", "ref", "par"]
+    outs = [s.thrust, s.thrust_raw, s.torque, s.torque_raw, s.euler_desired, s.u]
+    names_out = ["thrust", "thrust_raw", "torque", "torque_raw", "euler_d", "u"]
+    if s.memory.numel():
+        args, names = [*args, s.memory], [*names, "m"]
+        outs, names_out = [*outs, s.memory_out, s.memory_start], [
+            *names_out, "memory_next", "memory_start"]
+    control = ca.Function("cl_control", args, outs, names, names_out, opts)
     k = spec.n_dof
     p = spec.n_joints
     x = ca.SX.sym("x", 2 * k)

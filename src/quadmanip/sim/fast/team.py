@@ -1,7 +1,8 @@
 """The fast closed loop of n agents: compiled per-agent kernels + sparse cross-agent terms.
 
 :class:`FastTeam` evaluates the same closed loop as :class:`quadmanip.sim.team.Team`
-(simplified law (76)-(78), allocation (70), rotor and joint limits, dynamics (22)):
+(a control law by name, :mod:`quadmanip.control.laws`; allocation (70), rotor and joint
+limits, dynamics (22)):
 
 * everything an agent computes from its own state runs in one compiled C kernel, all
   agents in one call (:mod:`.symbolic`, :mod:`.native`);
@@ -16,20 +17,21 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from functools import lru_cache
 from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
 
+from quadmanip.control.data import ControlOutput, Gains
+from quadmanip.control.laws import law_source_key, make_law
 from quadmanip.control.references import JointReference, SoftStart
-from quadmanip.control.scheme import ControlOutput, Gains
 from quadmanip.model.spec import AerialManipulatorSpec
 from quadmanip.sim.fast import native, symbolic
 from quadmanip.sim.fast.messages import MessageTerms
 from quadmanip.sim.fast.pairs import Pairs, PairTerms, flat_index
-from quadmanip.sim.plant import Actuation
-from quadmanip.sim.team import Signals
+from quadmanip.sim.signals import Actuation, Signals
 
 __all__ = ["FastTeam", "Pairs", "continuous_library", "sampled_library"]
 
@@ -41,36 +43,54 @@ DENSE_GRAPH_MAX = 256
 VERLET_SKIN = 0.25
 
 
+def _index_key(parts: str, law: str, source: str | None) -> str | None:
+    """The kernel index's key: build's inputs besides the package source, and the law's
+    (:func:`quadmanip.control.laws.law_source_key`; None: no index, the C is written)."""
+    source = law_source_key(law) if source is None else source
+    return None if not source else f"{parts}|law={source}"
+
+
 @lru_cache(maxsize=8)
 def continuous_library(spec: AerialManipulatorSpec, filtered: bool, faulty: bool = False,
-                       sensed: bool = False) -> native.NativeLibrary:
-    """The compiled (rhs, jac, mass) kernels of the continuous loop (cached on disk, here);
-    ``faulty``/``sensed``: the kernels with the fault input (symbolic.closed_loop_symbols)."""
+                       sensed: bool = False, law: str = "simplified",
+                       source: str | None = None) -> native.NativeLibrary:
+    """The compiled (rhs, jac, mass) kernels of the continuous loop under the control law
+    ``law`` (cached on disk, here); ``faulty``/``sensed``: the kernels with the fault
+    input (symbolic.closed_loop_symbols). ``source``: the law's
+    :func:`~quadmanip.control.laws.law_source_key` (looked up when None; "" for none)."""
 
     def build() -> tuple[list[Any], Any]:
-        return list(symbolic.continuous_functions(spec, filtered, faulty, sensed)), None
+        return list(symbolic.continuous_functions(spec, filtered, faulty, sensed, law)), None
 
     tag = "cl_cont" if not faulty else ("cl_cfs" if sensed else "cl_cf")
-    key = f"{spec!r}|{filtered}|{faulty}|{sensed}"  # with the package source: build's inputs
+    key = _index_key(f"{spec!r}|{filtered}|{faulty}|{sensed}", law, source)
     return native.NativeLibrary(build, tag=tag, robot=spec.name, key=key)
 
 
 @lru_cache(maxsize=8)
-def sampled_library(spec: AerialManipulatorSpec) -> native.NativeLibrary:
-    """The compiled (control, plant RK4 step, mass) kernels of the sampled loop."""
+def sampled_library(spec: AerialManipulatorSpec, law: str = "simplified",
+                    source: str | None = None) -> native.NativeLibrary:
+    """The compiled (control, plant RK4 step, mass) kernels of the sampled loop under the
+    control law ``law`` (``source`` as for :func:`continuous_library`)."""
 
     def build() -> tuple[list[Any], Any]:
-        control, step, mass = symbolic.sampled_functions(spec)
+        control, step, mass = symbolic.sampled_functions(spec, law)
         return [control, step, mass], step
 
-    return native.NativeLibrary(build, tag="cl_samp", robot=spec.name, key=repr(spec))
+    key = _index_key(repr(spec), law, source)
+    return native.NativeLibrary(build, tag="cl_samp", robot=spec.name, key=key)
 
 
 class FastTeam(PairTerms, MessageTerms):
     """n agents' closed loop on compiled kernels; stands in for :class:`Team` in the loops.
 
-    ``mode`` "continuous": state [q, q̇(, z_φ)], :meth:`derivative` and :meth:`jacobian`.
-    ``mode`` "sampled": state [q, q̇], :meth:`control` and :meth:`plant_step`.
+    ``law``: the registered control law's name (:mod:`quadmanip.control.laws`), its own
+    parameters' values in ``law_parameters`` (their defaults where absent); ``period``: the
+    control period of sampled runs (s).
+    ``mode`` "continuous": state [q, q̇(, z_φ)(, m)], m the law's memory, :meth:`derivative`
+    and :meth:`jacobian`.
+    ``mode`` "sampled": state [q, q̇], :meth:`control` (:meth:`law_step` with the law's
+    memory) and :meth:`plant_step`.
     ``kernel`` "faulty" (or "faulty-sensed", with sensing noise) picks the continuous
     kernels with the fault input; faults themselves are hung on by :meth:`attach_faults`
     (a :class:`quadmanip.sim.fast.faults.FastFaults`), after the initial state.
@@ -96,6 +116,9 @@ class FastTeam(PairTerms, MessageTerms):
         tau: float,
         attitude_feedforward: bool,
         kernel: str = "nominal",
+        law: str = "simplified",
+        period: float | None = None,
+        law_parameters: Mapping[str, Any] | None = None,
     ) -> None:
         if mode not in ("continuous", "sampled"):
             raise ValueError(f"mode: 'continuous' or 'sampled', got {mode!r}")
@@ -109,7 +132,16 @@ class FastTeam(PairTerms, MessageTerms):
         self.m = 3 + p  # length of the message vector w_i
         self.filtered_rate = filtered_rate and mode == "continuous"
         self.tau = tau
-        self.width = 2 * k + (3 if self.filtered_rate else 0)
+        self.period = period
+        self.law_name = law
+        self.law = make_law(law)
+        unknown = sorted(set(law_parameters or {}) - set(self.law.parameters))
+        if unknown:
+            raise ValueError(f"law_parameters: {', '.join(unknown)} not parameters of the "
+                             f"law {law!r} ({', '.join(self.law.parameters) or 'none'})")
+        self.memory_size = int(self.law.memory_size(k))
+        self.width = 2 * k + (3 if self.filtered_rate else 0) + (
+            self.memory_size if mode == "continuous" else 0)
         self.gains = gains
         self.offsets = np.ascontiguousarray(offsets, dtype=float)
         self.joint_reference = joint_reference
@@ -136,6 +168,8 @@ class FastTeam(PairTerms, MessageTerms):
             feedforward=1.0 if attitude_feedforward else 0.0,
             thrust_low=-np.inf if lo is None else lo, thrust_high=np.inf if hi is None else hi,
             torque_limit=np.inf if torque_limit is None else torque_limit,
+            period=0.0 if period is None else period,
+            **dict(law_parameters or {}),
         )
         self._ref_cache: dict[Any, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self._ref_last: tuple[float, tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None
@@ -144,7 +178,8 @@ class FastTeam(PairTerms, MessageTerms):
         self._neutral_f: np.ndarray | None = None
         if mode == "continuous":
             sensed = kernel == "faulty-sensed"
-            lib = continuous_library(spec, self.filtered_rate, self.faulty_kernel, sensed)
+            lib = continuous_library(spec, self.filtered_rate, self.faulty_kernel, sensed,
+                                     law, law_source_key(law) or "")
             tag = "f" if self.filtered_rate else "z"
             if self.faulty_kernel:
                 tag = ("Fs" if sensed else "F") + tag
@@ -155,7 +190,7 @@ class FastTeam(PairTerms, MessageTerms):
             self.par = self._parameters(rate_on=self.filtered_rate, memory_time=tau)
             self._jacobian_structure()
         else:
-            lib = sampled_library(spec)
+            lib = sampled_library(spec, law, law_source_key(law) or "")
             self._lib = lib
             self._control = lib["cl_control"]
         self._mass = lib["cl_mass"]
@@ -174,7 +209,7 @@ class FastTeam(PairTerms, MessageTerms):
 
     def _parameters(self, rate_on: bool, memory_time: float) -> np.ndarray:
         return np.ascontiguousarray(symbolic.parameter_vector(
-            self.p, **self._par_common, rate_on=1.0 if rate_on else 0.0,
+            self.p, self.law, **self._par_common, rate_on=1.0 if rate_on else 0.0,
             memory_time=memory_time,
         ))
 
@@ -238,12 +273,24 @@ class FastTeam(PairTerms, MessageTerms):
 
     # ------------------------------------------------------------------ continuous loop
     def initial_state(self, q0: np.ndarray, qd0: np.ndarray) -> np.ndarray:
-        """As Team.initial_state: the φ_d filter at rest on φ_d(0) (no start-up kick)."""
+        """As Team.initial_state: the φ_d filter at rest on φ_d(0) (no start-up kick), and
+        the law's memory at its start value (``LawOutput.memory_start``)."""
         parts = [q0, qd0]
+        mem = self.memory_size
+        if not (self.filtered_rate or mem):
+            return np.concatenate(parts, axis=1)
+        z = np.zeros((self.n, 3 if self.filtered_rate else 0))
+        x = np.ascontiguousarray(np.concatenate([q0, qd0, z, np.zeros((self.n, mem))], axis=1))
+        par = self._parameters(False, self.tau)
+        offsets = self._rhs.offsets
+        if mem:  # the memory first: φ_d(0) is the law's at its start memory
+            block = self._evaluate(0.0, x, par)
+            x[:, x.shape[1] - mem :] = block[:, offsets[7] : offsets[8]]
         if self.filtered_rate:
-            x = np.ascontiguousarray(np.concatenate([q0, qd0, np.zeros((self.n, 3))], axis=1))
-            block = self._evaluate(0.0, x, self._parameters(False, self.tau))
-            parts.append(block[:, self._rhs.offsets[1] : self._rhs.offsets[2]])
+            block = self._evaluate(0.0, x, par)
+            parts.append(block[:, offsets[1] : offsets[2]])
+        if mem:
+            parts.append(x[:, x.shape[1] - mem :])
         return np.concatenate(parts, axis=1)
 
     def signals(self, block: np.ndarray, offsets: np.ndarray, order: tuple[int, ...],
@@ -342,16 +389,26 @@ class FastTeam(PairTerms, MessageTerms):
         return (diag + e_sparse @ dw_sparse).tocsc()
 
     # ------------------------------------------------------------------ sampled loop
-    def sampled_parameters(self, period: float, rate_on: bool) -> np.ndarray:
-        """The kernels' ``par`` for a sample period (φ̇_d from the previous φ_d, or 0)."""
-        return self._parameters(rate_on=rate_on, memory_time=period)
+    def sampled_parameters(self, memory_time: float, rate_on: bool) -> np.ndarray:
+        """The kernels' ``par`` with the φ̇_d filter's time constant (φ̇_d from its state,
+        or 0); the control period is the team's own."""
+        return self._parameters(rate_on=rate_on, memory_time=memory_time)
 
     def control(
         self, t: float, x: np.ndarray, memory: np.ndarray | None, par: np.ndarray,
-        pairs: Pairs,
+        pairs: Pairs, law_memory: np.ndarray | None = None,
     ) -> Signals:
-        """The controller at one sample (``memory`` the previous sample's φ_d); ``pairs``
-        at the true positions (under sensing noise they are found again at the estimates)."""
+        """The controller at one sample (``memory`` the φ_d filter's state, ``law_memory``
+        the law's; None: zeros); ``pairs`` at the true positions (under sensing noise they
+        are found again at the estimates)."""
+        return self.law_step(t, x, memory, par, pairs, law_memory)[0]
+
+    def law_step(
+        self, t: float, x: np.ndarray, memory: np.ndarray | None, par: np.ndarray,
+        pairs: Pairs, law_memory: np.ndarray | None = None,
+    ) -> tuple[Signals, np.ndarray | None, np.ndarray | None]:
+        """:meth:`control`, with the law's next memory and its start value (None, None for
+        a law without memory)."""
         fs = self.faults
         alpha_d, alpha_d_rate, ref = self.reference(t)
         if fs is None:
@@ -367,10 +424,18 @@ class FastTeam(PairTerms, MessageTerms):
         q = np.ascontiguousarray(q)
         qd = np.ascontiguousarray(qd)
         z = np.ascontiguousarray(memory) if memory is not None else np.zeros((self.n, 3))
-        arrays = (q, qd, w, z, ref, par)
+        arrays: tuple[np.ndarray, ...] = (q, qd, w, z, ref, par)
+        mem = self.memory_size
+        if mem:
+            m = np.zeros((self.n, mem)) if law_memory is None else law_memory
+            arrays = (*arrays, np.ascontiguousarray(m, dtype=float))
         block = self._control.call_block(self.n, arrays, [a.ctypes.data for a in arrays])
-        # outputs: thrust, thrust_raw, torque, torque_raw, φ_d, u
-        return self.signals(block, self._control.offsets, (4, 0, 1, 2, 3, 5), alpha_d)
+        # outputs: thrust, thrust_raw, torque, torque_raw, φ_d, u(, m_next, m_start)
+        sig = self.signals(block, self._control.offsets, (4, 0, 1, 2, 3, 5), alpha_d)
+        if not mem:
+            return sig, None, None
+        off = self._control.offsets
+        return sig, block[:, off[6] : off[7]], block[:, off[7] : off[8]]
 
     def plant_step(self, x: np.ndarray, act: Actuation, h: float, substeps: int,
                    t: float = 0.0) -> np.ndarray:

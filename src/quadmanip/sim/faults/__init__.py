@@ -4,12 +4,15 @@ Each kind of fault is one idea in one module, shared by the reference (numpy) pa
 the compiled fast path (:mod:`quadmanip.sim.fast.faults`):
 
 * :mod:`.sensing` — seeded smooth Gaussian noise on what each agent believes of its own
-  state (and so transmits), and the avoidance's sensing range: the kernel's inputs;
-* :mod:`.exchange` — message delay, drops and the history they read from: the messages;
+  state (and so transmits), and the avoidance's sensing range: the kernel's inputs
+  (the protocol :class:`~.sensing.Sensing`, kind "sensing": "ideal", "noise", "range");
+* :mod:`.exchange` — message delay, drops and the history they read from: the messages
+  (the protocol :class:`~.exchange.Exchange`, kind "exchange": "ideal", "delayed", "lossy");
 * :mod:`.failures` — edge losses and agent failures at their times (hover, or fall: the
   actuation mask), and the monitor that stops checking a falling agent for flips;
-* :mod:`.wind` — constant wind, gusts and turbulence through linear drag: an external
-  generalised force into the plant;
+* :mod:`.disturbance` — the protocol of external forces on the bodies (kind
+  "disturbance"); :mod:`.wind`, the built-in "wind": constant wind, gusts and turbulence
+  through linear drag, an external generalised force into the plant;
 * actuator limits are the kernels' own limits, replaced (:func:`.failures.actuator_limits`);
 * :mod:`.reference` — the reference path's controller under faults and its hooks;
 * :mod:`.report` — what the faults did in a run (``result.extra["faults"]``).
@@ -23,22 +26,30 @@ from __future__ import annotations
 from typing import Any
 
 from quadmanip.sim.faults.common import counter_generator
-from quadmanip.sim.faults.exchange import Drops, History, message_times
+from quadmanip.sim.faults.disturbance import AirFlow, Bodies, BodyForce, Disturbance, WindField
+from quadmanip.sim.faults.exchange import Drops, Exchange, History, message_times
 from quadmanip.sim.faults.failures import FaultMonitor, Timeline
 from quadmanip.sim.faults.reference import FaultModel, FaultyController, attach_faults
 from quadmanip.sim.faults.report import fault_report
-from quadmanip.sim.faults.sensing import SensingNoise
+from quadmanip.sim.faults.sensing import Sensing, SensingNoise
 from quadmanip.sim.faults.wind import Wind, body_kinematics, drag_coefficients
 
 __all__ = [
+    "AirFlow",
+    "Bodies",
+    "BodyForce",
+    "Disturbance",
     "Drops",
+    "Exchange",
     "FaultModel",
     "FaultMonitor",
     "FaultyController",
     "History",
+    "Sensing",
     "SensingNoise",
     "Timeline",
     "Wind",
+    "WindField",
     "attach_faults",
     "body_kinematics",
     "counter_generator",

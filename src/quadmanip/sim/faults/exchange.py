@@ -11,16 +11,25 @@
 :func:`message_times` turns both into the time s whose state a receiver holds, per link;
 it works on any array of links: the (n, n) matrix of the reference path or the directed
 edge list of the fast path, which draws the same numbers at the edges' indices only.
+
+**The protocol** (kind "exchange", :class:`Exchange`): ``message_times(t)`` -> per link,
+the time s ≤ t whose state of the sender the receiver holds (t: current); both paths
+correct the messages by what the receivers hold at those times. Registered: "ideal"
+(every message current), "delayed" (τ = ``faults.message_delay``) and "lossy" (drops with
+``faults.drop_probability``, and the delay if any); the fault stages pick one from
+``[faults]`` (:func:`exchange_for`). Not a scenario choice yet.
 """
 
 from __future__ import annotations
 
 import math
 from bisect import bisect_left
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from quadmanip.registry import lookup, register
 from quadmanip.sim.faults.common import (
     EPS,
     LRU,
@@ -178,3 +187,61 @@ def message_counts(drops: Drops, links: np.ndarray | bool, t_end: float,
         dropped += int((drops(m) & links).sum())
     return {"sent": total, "dropped": dropped,
             "dropped_fraction": dropped / total if total else None, "rate_hz": rate}
+
+
+@runtime_checkable
+class Exchange(Protocol):
+    """A message-exchange model (registered with ``@register("exchange", NAME)``)."""
+
+    def message_times(self, t: float) -> np.ndarray: ...
+
+
+@register("exchange", "ideal")
+@dataclass(frozen=True)
+class IdealExchange:
+    """Every message arrives at once: each receiver holds the sender's state at t."""
+
+    shape: tuple[int, ...]
+
+    def message_times(self, t: float) -> np.ndarray:
+        return np.full(self.shape, float(t))
+
+
+@register("exchange", "delayed")
+@dataclass(frozen=True)
+class DelayedExchange:
+    """Every message arrives ``delay`` s late (``rate``, ``sampled``: when they go out)."""
+
+    shape: tuple[int, ...]
+    delay: float
+    rate: float = 50.0
+    sampled: bool = False
+
+    def message_times(self, t: float) -> np.ndarray:
+        return message_times(t, self.delay, self.rate, self.sampled, None, self.shape)
+
+
+@register("exchange", "lossy")
+@dataclass(frozen=True)
+class LossyExchange:
+    """Messages lost at random (``drops``, a :class:`Drops`), the rest ``delay`` s late."""
+
+    shape: tuple[int, ...]
+    drops: Drops
+    rate: float
+    sampled: bool
+    delay: float = 0.0
+
+    def message_times(self, t: float) -> np.ndarray:
+        return message_times(t, self.delay, self.rate, self.sampled, self.drops, self.shape)
+
+
+def exchange_for(shape: tuple[int, ...], delay: float, rate: float, sampled: bool,
+                 drops: Drops | None) -> Exchange:
+    """The registered exchange of today's ``[faults]`` settings: "lossy" with drops,
+    else "delayed" with a delay, else "ideal"."""
+    if drops is not None:
+        return lookup("exchange", "lossy")(shape, drops, rate, sampled, delay)
+    if delay > 0.0:
+        return lookup("exchange", "delayed")(shape, delay, rate, sampled)
+    return lookup("exchange", "ideal")(shape)

@@ -19,7 +19,7 @@ import numpy as np
 from quadmanip.errors import QuadmanipInputError
 from quadmanip.sim.faults.common import EPS
 from quadmanip.sim.monitor import Monitor
-from quadmanip.sim.plant import Actuation
+from quadmanip.sim.signals import Actuation
 
 
 @dataclass

@@ -23,7 +23,8 @@ from quadmanip.control.scheme import ControlOutput, DistributedController
 from quadmanip.model import AerialManipulator
 from quadmanip.model.actuation import RotorLimits
 from quadmanip.sim.faults.common import EPS, MAX_STALE_SLOTS
-from quadmanip.sim.faults.exchange import Drops, History, drop_changes, message_times
+from quadmanip.sim.faults.disturbance import Bodies, checked_force, make_disturbance
+from quadmanip.sim.faults.exchange import Drops, History, drop_changes, exchange_for
 from quadmanip.sim.faults.failures import (
     FaultMonitor,
     Timeline,
@@ -127,7 +128,7 @@ class FaultModel:
     safe_distance: float
     robot: AerialManipulator
     noise: SensingNoise | None = None
-    wind: Wind | None = None
+    wind: Any = None  # the disturbance (sim.faults.disturbance): the built-in Wind, or another
     drag: np.ndarray | None = None
     timeline: Timeline = None  # type: ignore[assignment]
     _phase: _Phase | None = None
@@ -135,11 +136,14 @@ class FaultModel:
     _controllers: dict[int, FaultyController] = field(default_factory=dict)
     _history: History | None = None
     _drops: Drops | None = None
+    _exchange: Any = None  # the registered exchange model (sim.faults.exchange)
 
     def __post_init__(self) -> None:
         self.timeline = Timeline(self.config)
         if self.config.drop_probability > 0.0:
             self._drops = Drops(self.seed, self.config.drop_probability, self.n)
+        self._exchange = exchange_for((self.n, self.n), self.delay, self.message_rate,
+                                      self.sampled, self._drops)
 
     @property
     def log(self) -> list[dict[str, Any]]:
@@ -280,8 +284,7 @@ class FaultModel:
     # ------------------------------------------------------------- messages
     def message_times(self, t: float) -> np.ndarray:
         """(n, n) times s_ij whose state of j agent i knows at t (delay and drops)."""
-        return message_times(t, self.delay, self.message_rate, self.sampled, self._drops,
-                             (self.n, self.n))
+        return self._exchange.message_times(t)
 
     def received(self, t: float, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(p̂, v̂, ŝ_α) of shape (n, n, ·): what each agent i holds from each j at t."""
@@ -347,7 +350,12 @@ class FaultModel:
         if self.wind is None or self.drag is None:
             return None
         coms, vels, jac = body_kinematics(self.robot)(q, qd)
-        return drag_force(self.wind, self.drag, t, coms, vels, jac)
+        if isinstance(self.wind, Wind):
+            return drag_force(self.wind, self.drag, t, coms, vels, jac)
+        n = coms.shape[0]
+        bodies = Bodies(tuple(self.robot.body_names), self.drag, n, lambda: coms, lambda: vels)
+        force = checked_force(self.wind, t, bodies)
+        return np.einsum("nkd,nk->nd", jac, force.reshape(n, -1))
 
     def monitor(self, monitor: Monitor) -> Monitor:
         return FaultMonitor(monitor.safe_distance, monitor.n_dof, monitor.flip_angle, self)
@@ -389,10 +397,9 @@ def attach_faults(team: Any, scenario: Any, graph_a: Graph, graph_b: Graph) -> F
     if cfg.noise_active:
         noise = SensingNoise(seed, n, s.position_noise, s.attitude_noise, s.velocity_noise,
                              s.noise_rate)
-    wind = drag = None
-    if cfg.wind.active:
-        wind = Wind.from_config(cfg.wind, seed)
-        drag = drag_coefficients(team.robot.body_names, cfg.wind.drag)
+    wind = make_disturbance(cfg, seed)  # the wind, another registered disturbance, or None
+    drag = (drag_coefficients(team.robot.body_names, cfg.wind.drag) if wind is not None
+            else None)
     model = FaultModel(
         config=cfg, seed=seed, n=n, n_dof=team.n_dof, sampled=sampled,
         message_rate=float(scenario.control.rate) if sampled else float(cfg.message_rate),

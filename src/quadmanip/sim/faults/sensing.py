@@ -3,18 +3,51 @@
 The noise is added to the position, attitude and velocity an agent's controller uses (its
 own estimate, which is also what it transmits); the range limits the avoidance term to
 agents within that distance, fading in over the range's outer 10 %.
+
+**The protocol** (kind "sensing", :class:`Sensing`): ``estimate(t, x, n_dof)`` -> x̂, the
+agents' own estimates of their states [q, q̇, …] (n, width), which feed their
+controllers, their messages and the safety filter; ``detection(d)`` -> (f, df/dd), the
+factor by which the safety filter senses an agent at distance d, or None (every agent
+within the filter's radius, fully). Registered: "ideal" (the truth, no range), "noise"
+(:class:`SensingNoise`, ``faults.sensing.*_noise``) and "range" (:class:`RangeSensing`,
+``faults.sensing.range``); the fault stages build them from ``[faults.sensing]``. Not a
+scenario choice yet.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
 from quadmanip.control.references import smoothstep
+from quadmanip.registry import register
 from quadmanip.sim.faults.common import LRU, RANGE_FADE, STREAM_NOISE, counter_generator
 
 
+@runtime_checkable
+class Sensing(Protocol):
+    """A sensing model (registered with ``@register("sensing", NAME)``)."""
+
+    def estimate(self, t: float, x: np.ndarray, n_dof: int) -> np.ndarray: ...
+
+    def detection(self, d: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None: ...
+
+
+@register("sensing", "ideal")
+class IdealSensing:
+    """Every agent knows its own state exactly and senses every agent within the radius."""
+
+    def estimate(self, t: float, x: np.ndarray, n_dof: int) -> np.ndarray:
+        return x
+
+    def detection(self, d: np.ndarray) -> None:
+        return None
+
+
+@register("sensing", "noise")
 class SensingNoise:
     """Gaussian noise on [p, φ, ṗ] (n, 9), a smooth (C²) pure function of time.
 
@@ -59,6 +92,13 @@ class SensingNoise:
         self._recent[t] = out
         return out
 
+    def estimate(self, t: float, x: np.ndarray, n_dof: int) -> np.ndarray:
+        """x̂ = x + the noise at t on p, φ and ṗ (:func:`sense_state`)."""
+        return sense_state(self, t, x, n_dof)
+
+    def detection(self, d: np.ndarray) -> None:
+        return None
+
 
 def sense(noise: SensingNoise | None, t: float, q: np.ndarray,
           qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -90,3 +130,18 @@ def range_fade(d: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
     width = RANGE_FADE * reach
     f, slope = smoothstep((reach - np.asarray(d, dtype=float)) / width)
     return f, -slope / width
+
+
+@register("sensing", "range")
+@dataclass(frozen=True)
+class RangeSensing:
+    """The truth, and the safety filter senses agents within ``reach`` only (fading in
+    over its outer 10 %, :func:`range_fade`)."""
+
+    reach: float
+
+    def estimate(self, t: float, x: np.ndarray, n_dof: int) -> np.ndarray:
+        return x
+
+    def detection(self, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return range_fade(d, self.reach)

@@ -2,6 +2,8 @@
 
 Every body b (airframe, each link, the payload) feels F_b = k_b (w(t, c_b) − v_b) at its
 centre of mass c_b; the generalised force is Σ_b J_v,bᵀ F_b with the exact COM Jacobians.
+:class:`Wind` is the built-in disturbance "wind" (an
+:class:`~quadmanip.sim.faults.disturbance.AirFlow`, registered here).
 """
 
 from __future__ import annotations
@@ -16,9 +18,11 @@ import numpy as np
 
 from quadmanip.model import AerialManipulator
 from quadmanip.model.compiled import compile_function
-from quadmanip.model.robot import _Batched
+from quadmanip.model.robot import Batched
 from quadmanip.model.spec import AerialManipulatorSpec
+from quadmanip.registry import register
 from quadmanip.sim.faults.common import STREAM_TURBULENCE, counter_generator
+from quadmanip.sim.faults.disturbance import Bodies
 
 
 @dataclass
@@ -79,16 +83,42 @@ class Wind:
             out += np.einsum("ak,...ak->...a", self.amplitude, np.cos(arg + self.phase))
         return out
 
+    # ------------------------------------------------------------- as a disturbance
+    @property
+    def uniform(self) -> bool:
+        """The same at every point (no turbulence): ``air_velocity(t, None)`` suffices."""
+        return self.amplitude.size == 0
+
+    def air_velocity(self, t: float, points: np.ndarray | None) -> np.ndarray:
+        """Wind velocity (…, 3) at the points (…, 3) and t; (3,) for ``points`` None
+        (uniform wind only)."""
+        if points is None:
+            if not self.uniform:
+                raise ValueError("air_velocity: turbulence varies in space; give the points")
+            return self.constant + self.gust(t)
+        return self(t, points)
+
+    def force(self, t: float, bodies: Bodies) -> np.ndarray:
+        """The drag F_b = k_b (w(t, c_b) − v_b) on every body (n, nb, 3)."""
+        return bodies.drag[None, :, None] * (self(t, bodies.centres) - bodies.velocities)
+
+
+@register("disturbance", "wind")
+def builtin_wind(wind: Any, seed: int) -> Wind:
+    """The built-in disturbance "wind": ``[faults.wind]``'s constant wind, gusts and
+    turbulence (seeded by the faults' seed), through the bodies' drag."""
+    return Wind.from_config(wind, seed)
+
 
 @lru_cache(maxsize=8)
-def body_kinematics(robot: AerialManipulator) -> _Batched:
+def body_kinematics(robot: AerialManipulator) -> Batched:
     """(q, q̇) -> (body COMs (3·nb), COM velocities (3·nb), COM Jacobians (3·nb × n_dof))."""
     sym = robot._sym
     coms = ca.vertcat(*[b.com for b in sym.bodies])
     jac = ca.jacobian(coms, sym.q)
-    outs = [ca.densify(e) for e in (coms, jac @ sym.qd, jac)]  # _Batched needs dense outputs
+    outs = [ca.densify(e) for e in (coms, jac @ sym.qd, jac)]  # Batched needs dense outputs
     fun = ca.Function("body_kinematics", [sym.q, sym.qd], outs, {"cse": True})
-    return _Batched(compile_function(fun))
+    return Batched(compile_function(fun))
 
 
 def body_names(spec: AerialManipulatorSpec) -> list[str]:

@@ -1,0 +1,103 @@
+"""A safety filter by its registered name and options (``[avoidance]``), checked.
+
+:func:`make_filter` is the one place that turns ``avoidance.kind`` and its options into a
+:class:`~.protocol.SafetyFilter`, for the scenario checks and the fast path alike. The
+registered name stands for a factory (usually the class) called with keyword arguments:
+``detection_radius`` and ``safe_distance`` (the ``[avoidance]`` fields) if it takes them,
+and everything in ``[avoidance.options]``.
+"""
+
+from __future__ import annotations
+
+import inspect
+import math
+from collections.abc import Mapping
+from typing import Any
+
+from quadmanip import registry
+from quadmanip.control.safety.protocol import SafetyFilter
+from quadmanip.errors import QuadmanipInputError
+
+__all__ = ["FIELDS", "REFERENCE_FILTERS", "make_filter", "parameters",
+           "reference_path_obstacle"]
+
+#: Options that are fields of ``[avoidance]`` itself; the rest come from its ``options``.
+FIELDS = ("detection_radius", "safe_distance")
+#: The filters the numpy reference path implements (quadmanip.control.avoidance).
+REFERENCE_FILTERS = ("apf",)
+
+
+def parameters(name: str) -> dict[str, bool]:
+    """The options the filter ``name`` takes, each with whether it is required."""
+    factory = registry.lookup("safety", name, field="avoidance.kind")
+    try:
+        signature = inspect.signature(factory)
+    except (TypeError, ValueError):  # pragma: no cover - a builtin without a signature
+        return {}
+    return {
+        p.name: p.default is inspect.Parameter.empty
+        for p in signature.parameters.values()
+        if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
+    }
+
+
+def make_filter(name: str, detection_radius: float, safe_distance: float,
+                options: Mapping[str, Any] | None = None) -> SafetyFilter:
+    """The safety filter registered as ``name``, built from the options it takes.
+
+    An option it does not take, one it needs and is not given, a failing factory or an
+    answer that is no :class:`SafetyFilter` is one line naming ``avoidance.<field>``.
+    """
+    factory = registry.lookup("safety", name, field="avoidance.kind")
+    params = parameters(name)
+    kwargs: dict[str, Any] = {}
+    for key, value in (("detection_radius", detection_radius), ("safe_distance", safe_distance)):
+        if key in params:
+            kwargs[key] = value
+    for key, value in (options or {}).items():
+        if key in FIELDS:
+            raise QuadmanipInputError(
+                f"avoidance.options.{key}: {key} is a field of [avoidance] itself; write "
+                f"{key} = … there, not in options")
+        if key not in params:
+            choices = [p for p in params if p not in FIELDS]
+            raise QuadmanipInputError(
+                f"avoidance.options.{key}: safety filter {name!r} has no option {key!r}; "
+                + (f"its options are {', '.join(choices)}" if choices else "it takes none"))
+        kwargs[key] = value
+    for key, required in params.items():
+        if required and key not in kwargs:
+            raise QuadmanipInputError(
+                f"avoidance.options.{key}: required for avoidance.kind = {name!r}")
+    file = registry.plugin_file("safety", name)
+    try:
+        flt = factory(**kwargs)
+    except QuadmanipInputError:
+        raise
+    except Exception as exc:
+        if file is None:
+            raise
+        raise QuadmanipInputError(
+            f"avoidance.kind: the {name!r} safety filter refused its options: "
+            f"{registry.describe_failure(exc, file)}") from None
+    if not isinstance(flt, SafetyFilter):
+        missing = [m for m in ("radius", "reads_velocity", "pair_force", "pair_jacobian")
+                   if not hasattr(flt, m)]
+        raise QuadmanipInputError(
+            f"avoidance.kind: the {name!r} safety filter is not a SafetyFilter (it has no "
+            f"{', '.join(missing)}); subclass quadmanip.control.safety.PairFilter")
+    radius = getattr(flt, "radius", None)
+    if isinstance(radius, bool) or not isinstance(radius, (int, float)) or not (
+            math.isfinite(radius) and radius > 0.0):
+        raise QuadmanipInputError(
+            f"avoidance.kind: the {name!r} safety filter's radius must be a finite number "
+            f"> 0 (m, how far it senses), got {radius!r}")
+    return flt
+
+
+def reference_path_obstacle(name: str) -> str | None:
+    """Why the numpy reference path cannot run the safety filter ``name`` (None: it can)."""
+    if name not in REFERENCE_FILTERS:
+        return (f"avoidance.kind = '{name}' (the reference path implements only "
+                f"{' and '.join(repr(n) for n in REFERENCE_FILTERS)})")
+    return None
