@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import scipy.integrate as si
 
-from quadmanip.sim.build import robot_for, robot_spec
+from quadmanip.sim.setup import robot_for, robot_spec
 
 
 def _rot(phi: float, theta: float, psi: float) -> np.ndarray:

@@ -1,20 +1,8 @@
-"""The paper's potential plus velocity damping between close neighbours: a safety filter.
+"""The potential plus velocity damping between close neighbours: safety filter "damped-apf".
 
-A plugin file for quadmanip (docs/extending.md walks through it). Loading it registers the
-safety filter "damped-apf"; a scenario then picks it like the built-in "apf"::
-
-    plugins = ["damped_apf.py"]     # relative to the scenario file
-
-    [avoidance]
-    kind = "damped-apf"
-    detection_radius = 8.0          # R of the potential (42)-(43)
-    safe_distance = 2.0             # r
-    options = { gain = 5.0, reach = 8.0 }
-
-Each pair (i, j) closer than ``reach`` adds f_ij = −b(d) (v_i − v_j) to agent i's command,
-b(d) = gain (1 − d / reach)², on top of the potential's push: two robots closing on each
-other are slowed down, more the closer they are, and robots moving together feel nothing.
-The force is odd in (p_i − p_j, v_i − v_j), so agent j's share is −f_ij.
+Each pair closer than ``reach`` adds f_ij = −gain (1 − d/reach)² (v_i − v_j) to agent i's
+command on top of the potential's push: robots closing on each other are slowed, more the
+closer they are. A plugin file (docs/extending.md); damped_apf.toml uses it.
 """
 
 from __future__ import annotations

@@ -1,17 +1,8 @@
-"""A steady push on every carried component for a while: a disturbance.
+"""A push on every carried component for a while: the disturbance "payload-push".
 
-A plugin file for quadmanip (docs/extending.md walks through it). Loading it registers the
-disturbance "payload-push"; a scenario then picks it in its faults::
-
-    plugins = ["payload_push.py"]   # relative to the scenario file
-
-    [faults.disturbance]
-    kind = "payload-push"
-    options = { force = [1.0, 0.0, 0.0], start = 10.0, duration = 5.0 }
-
-From ``start`` for ``duration`` seconds every agent's grasped component (the body
-"component") feels the same world-frame ``force`` (N) at its centre of mass, as if a
-hand pushed every plate sideways; the airframes and links feel nothing.
+From ``start`` for ``duration`` s every agent's grasped component feels the world-frame
+``force`` (N) at its centre of mass. A plugin file (docs/extending.md); payload_push.toml
+uses it.
 """
 
 from __future__ import annotations
@@ -29,13 +20,10 @@ class PayloadPush(BodyForce):
 
     def __init__(self, force: list[float], start: float = 0.0, duration: float = 1e9) -> None:
         self.push = np.asarray(force, dtype=float)
-        if self.push.shape != (3,) or not np.all(np.isfinite(self.push)):
+        if self.push.shape != (3,) or not (start >= 0.0 and duration > 0.0):
             raise QuadmanipInputError(
-                f"faults.disturbance.options.force: must be [fx, fy, fz] in N, got {force!r}")
-        if not (start >= 0.0 and duration > 0.0):
-            raise QuadmanipInputError(
-                "faults.disturbance.options.duration: start must be >= 0 s and duration "
-                f"> 0 s, got start = {start!r}, duration = {duration!r}")
+                "faults.disturbance.options: give force = [fx, fy, fz] (N), start >= 0 and "
+                f"duration > 0 (s), got {force!r}, {start!r}, {duration!r}")
         self.start, self.end = float(start), float(start) + float(duration)
 
     def breakpoints(self) -> list[float]:

@@ -1,21 +1,13 @@
-"""A PD + gravity-compensation baseline: a per-agent control law, written once in CasADi.
+"""A PD + gravity-compensation baseline, the law "pd-gravity", written once in CasADi.
 
-A plugin file for quadmanip (docs/extending.md walks through it). Loading it registers the
-law "pd-gravity"; a scenario then picks it like the paper's laws::
-
-    plugins = ["pd_gravity.py"]     # relative to the scenario file
-
-    [control]
-    law = "pd-gravity"
-
-Each agent cancels its own gravity G(q) and steers with proportional-derivative terms, no
-Coriolis or inertia model (the paper's laws (76)-(78) use both):
+Each agent cancels its own gravity G(q) and steers with PD terms, no Coriolis or inertia:
 
     u_f = G_f + w_f − K_p ṗ                     w_f: consensus and avoidance, heard
     u_τ = G_τ + K_att (φ_d − φ) − D_att φ̇        φ_d: body z along u_f (errata 7)
     u_α = G_α + K¹_α Λ_α (α_d − α) + K¹_α (α̇_d − α̇) + w_α
 
-with K_p, K¹_α, Λ_α from ``[gains]`` and K_att, D_att the law's own parameters.
+K_p, K¹_α, Λ_α from ``[gains]``, K_att and D_att its own parameters. A plugin file
+(docs/extending.md); pd_gravity.toml uses it.
 """
 
 from __future__ import annotations

@@ -12,7 +12,7 @@ from quadmanip.analysis.metrics import summarize
 from quadmanip.cli import main
 from quadmanip.scenario import load_scenario
 from quadmanip.sim import simulate
-from quadmanip.sim.build import SampledRateWarning
+from quadmanip.sim.setup import SampledRateWarning
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""The compiled fast path against the reference numpy path (issue 4).
+"""The compiled path against the numpy oracle (tests/oracle/; issues 4 and 11).
 
 * at identical states the right-hand side, the signals and the Jacobian agree to round-off;
 * a short Example 1 run at tight tolerances agrees in the logged states to 1e-9: the two
@@ -16,13 +16,14 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
+from oracle import simulate_reference
+from oracle.build import build_team
 from quadmanip.control.graph import make_graph
 from quadmanip.errors import QuadmanipInputError
 from quadmanip.scenario import load_scenario
 from quadmanip.scenario.generated import SPACING, swarm_positions
 from quadmanip.scenario.schema import GraphConfig
 from quadmanip.sim import simulate
-from quadmanip.sim.build import build_team
 from quadmanip.sim.fast import team as fast_team
 from quadmanip.sim.fast.build import build_fast_team, fastest_loop_rate_fast
 from quadmanip.sim.fast.graphs import sparse_adjacency
@@ -107,9 +108,8 @@ def test_short_example1_run_matches_the_reference() -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         fast = simulate(load_scenario("example1", overrides={**TIGHT, "duration": 0.4}))
-        ref = simulate(load_scenario(
-            "example1", overrides={**TIGHT, "duration": 0.4, "solver.backend": "reference"}
-        ))
+        ref = simulate_reference(load_scenario(
+            "example1", overrides={**TIGHT, "duration": 0.4}))
     assert fast.extra["backend"] == "compiled" and ref.extra["backend"] == "reference"
     assert fast.status == ref.status == "completed"
     np.testing.assert_array_equal(fast.time, ref.time)
@@ -124,9 +124,7 @@ def test_sampled_run_matches_the_reference() -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         fast = simulate(load_scenario("swarm", overrides=overrides, agents=6))
-        ref = simulate(load_scenario(
-            "swarm", overrides={**overrides, "solver.backend": "reference"}, agents=6
-        ))
+        ref = simulate_reference(load_scenario("swarm", overrides=overrides, agents=6))
     assert fast.extra["backend"] == "compiled" and ref.extra["backend"] == "reference"
     assert fast.steps == ref.steps == 300 and fast.rhs_evaluations == ref.rhs_evaluations
     np.testing.assert_array_equal(fast.time, ref.time)
@@ -154,15 +152,20 @@ def test_backend_choice(monkeypatch) -> None:
         # every registered law is compiled (issue 11): the full law runs fast too
         full = load_scenario("example1", overrides={"duration": 0.05, "control.law": "full"})
         assert simulate(full).extra["backend"] == "compiled"
-        forced = load_scenario("example1", overrides={
-            "duration": 0.05, "control.law": "full", "solver.backend": "reference"})
-        assert simulate(forced).extra["backend"] == "reference"
-        with monkeypatch.context() as patch:  # no compiler: "auto" falls back, "fast" refused
+        vm = load_scenario("example1", overrides={
+            "duration": 0.05, "control.law": "full", "solver.backend": "casadi-vm"})
+        assert simulate(vm).extra["backend"] == "casadi-vm"
+        # "reference" is refused in one line: the numpy path is a test oracle now
+        with pytest.raises(QuadmanipInputError, match="test oracle") as info:
+            load_scenario("example1", overrides={"solver.backend": "reference"})
+        assert "\n" not in str(info.value) and "'casadi-vm'" in str(info.value)
+        with monkeypatch.context() as patch:  # no compiler: "auto" runs the VM, "fast" refused
             patch.setenv("QUADMANIP_NO_COMPILE", "1")
-            assert simulate(full).extra["backend"] == "reference"
-            with pytest.raises(QuadmanipInputError, match="backend"):  # at load or run
-                simulate(load_scenario("example1", overrides={
-                    "duration": 0.05, "control.law": "full", "solver.backend": "fast"}))
+            assert simulate(full).extra["backend"] == "casadi-vm"
+            for name in ("fast", "compiled"):
+                with pytest.raises(QuadmanipInputError, match="no C compiler"):  # load or run
+                    simulate(load_scenario("example1", overrides={
+                        "duration": 0.05, "control.law": "full", "solver.backend": name}))
         # faults are stages of the fast path (issue 11): no fallback for them
         faults = load_scenario("example1", overrides={
             "duration": 0.05, "faults.message_delay": 0.01})

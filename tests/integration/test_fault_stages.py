@@ -1,4 +1,4 @@
-"""Faults as stages of the compiled fast path (issue 11): the reference path's results.
+"""Faults as stages of the compiled path (issue 11): the numpy oracle's results.
 
 Each fault kind runs on both paths from the same scenario and must give the same run:
 
@@ -22,6 +22,7 @@ import warnings
 import numpy as np
 import pytest
 
+from oracle import simulate_reference
 from quadmanip.analysis.metrics import summarize
 from quadmanip.scenario import load_scenario
 from quadmanip.sim import simulate
@@ -79,11 +80,13 @@ CONTINUOUS = {
 
 
 def _run(base: dict, duration: float, overrides: dict, scenario: str = "example2-smooth",
-         agents: int | None = None):
+         agents: int | None = None, oracle: bool = False):
+    """The run on the compiled path, or on the numpy oracle (``oracle``)."""
     ov = {**base, "duration": duration, **overrides}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return simulate(load_scenario(scenario, overrides=ov, agents=agents))
+        scn = load_scenario(scenario, overrides=ov, agents=agents)
+        return simulate_reference(scn) if oracle else simulate(scn)
 
 
 @pytest.fixture(scope="module")
@@ -96,7 +99,7 @@ def test_continuous_fault_runs_agree_with_the_reference(kind: str, nominal: dict
     base_name, faults = CONTINUOUS[kind]
     base = BASES[base_name]
     fast = _run(base, 1.0, {**TIGHT, **faults})
-    ref = _run(base, 1.0, {**TIGHT, **faults, "solver.backend": "reference"})
+    ref = _run(base, 1.0, {**TIGHT, **faults}, oracle=True)
     assert fast.extra["backend"] == "compiled" and ref.extra["backend"] == "reference"
     assert fast.status == ref.status == "completed"
     np.testing.assert_array_equal(fast.time, ref.time)
@@ -159,7 +162,7 @@ SAMPLED = {
 def test_sampled_fault_runs_equal_the_reference_to_round_off(kind: str) -> None:
     faults = SAMPLED[kind]
     fast = _run({}, 0.4, faults, "swarm", agents=6)
-    ref = _run({}, 0.4, {**faults, "solver.backend": "reference"}, "swarm", agents=6)
+    ref = _run({}, 0.4, faults, "swarm", agents=6, oracle=True)
     plain = _run({}, 0.4, {}, "swarm", agents=6)
     assert fast.extra["backend"] == "compiled" and ref.extra["backend"] == "reference"
     assert fast.steps == ref.steps == 400 and fast.status == ref.status == "completed"

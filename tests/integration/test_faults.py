@@ -3,7 +3,7 @@
 Short runs (1-4 s) of small teams of Example 2's robots (the plate makes the arm loop
 slow enough to integrate cheaply), on the default (compiled fast) path, where faults are
 stages of the loop; tests/integration/test_fault_stages.py checks that it agrees with
-the reference path fault by fault. Baselines run on the same path as the fault runs.
+the numpy oracle (tests/oracle/) fault by fault. Baselines run on the same path as the fault runs.
 """
 
 from __future__ import annotations
@@ -54,7 +54,6 @@ HOLD = {
         {"position": [0.0, 3.0, 5.0], "offset": [0.0, 3.0, 0.0], "joint_target": ARM},
     ],
 }
-REFERENCE = {"solver.backend": "reference"}
 BDF = {"solver.method": "BDF"}
 HOVER_0 = {"faults.agent_failure": [{"agent": 0, "time": 0.0, "mode": "hover"}]}
 
@@ -87,7 +86,7 @@ def test_edge_loss_changes_the_trajectory_only_after_it_happens() -> None:
     entry = active(lost, "edge_loss")
     assert entry["applied"] and "position edge (1, 2) lost" in entry["what"]
     assert faults_of(base) == {"active": []}
-    from quadmanip.sim.build import build_team
+    from oracle.build import build_team
 
     scenario = load_scenario(BASE, overrides={**CROSS, "faults.edge_loss": [
         {"edge": [1, 2], "time": 1.0, "graphs": "position"}]})
@@ -227,7 +226,7 @@ def test_wind_model_gust_shape_turbulence_variance_and_jacobians() -> None:
     u -= np.array([wind.gust(float(s)) for s in times[::10]])
     assert np.allclose(u.std(axis=0), 1.5, rtol=0.15)
     # the COM Jacobians the drag uses match finite differences of the body poses
-    from quadmanip.sim.build import robot_for, robot_spec
+    from quadmanip.sim.setup import robot_for, robot_spec
 
     robot = robot_for(robot_spec(scenario))
     rng = np.random.default_rng(0)
@@ -307,8 +306,7 @@ def _wait_for_progress(proc: subprocess.Popen, chunks: list[str], seconds: float
         (signal.SIGINT, ["example1"]),  # the compiled fast path
         (signal.SIGTERM, ["example1"]),
         (signal.SIGINT, ["example1", "--set", "faults.wind.velocity=[1.0, 0.0, 0.0]"]),
-        (signal.SIGTERM, ["example1", "--set", "faults.sensing.range=6.0",  # reference path
-                          "--set", "solver.backend=reference"]),
+        (signal.SIGTERM, ["example1", "--set", "faults.sensing.range=6.0"]),
     ],
     ids=["sigint-fast", "sigterm-fast", "sigint-faults", "sigterm-faults"],
 )
@@ -333,24 +331,24 @@ def test_a_signal_mid_run_writes_the_results_so_far(tmp_path, sig, args) -> None
 
 def test_a_run_that_fails_midway_writes_what_it_has(tmp_path, monkeypatch) -> None:
     from quadmanip import cli
-    from quadmanip.sim.team import Team
+    from quadmanip.sim.fast.team import FastTeam
 
-    real = Team.derivative
+    real = FastTeam.derivative
 
     def failing(self, t, x):
         if t > 0.3:
             raise RuntimeError("actuator driver crashed")
         return real(self, t, x)
 
-    monkeypatch.setattr(Team, "derivative", failing)
-    r = run(HOLD, 1.0, **REFERENCE)
+    monkeypatch.setattr(FastTeam, "derivative", failing)
+    r = run(HOLD, 1.0)
     assert r.status == "error" and 0.2 < r.time[-1] <= 0.3 + 1e-9
     assert "RuntimeError: actuator driver crashed" in r.events[-1].message
     write_run(r, tmp_path / "lib")
     assert load_summary(tmp_path / "lib")["status"] == "error"
 
     code = cli.main(["run", "example1", "--set", "faults.sensing.range=6.0",
-                     "--set", "solver.backend=reference", "--duration", "1",
+                     "--duration", "1",
                      "--out", str(tmp_path / "cli"), "--no-figures", "--quiet"])
     assert code == 1
     summary = load_summary(tmp_path / "cli")
@@ -361,7 +359,7 @@ def test_a_run_that_fails_midway_writes_what_it_has(tmp_path, monkeypatch) -> No
 def test_a_write_that_fails_leaves_no_half_written_file(tmp_path, monkeypatch) -> None:
     import xarray as xr
 
-    r = run(HOLD, 0.2, **REFERENCE)
+    r = run(HOLD, 0.2)
 
     def half(self, path, *args, **kwargs):
         Path(path).write_bytes(b"\x89HDF half a file")

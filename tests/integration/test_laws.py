@@ -1,11 +1,11 @@
 """Each law written once (issue 11): the laws of quadmanip.control.laws on the fast path.
 
-* the full law (45)/(64)/(72), compiled, against the numpy reference path, on the paper
+* the full law (45)/(64)/(72), compiled, against the numpy oracle (tests/oracle/), on the paper
   robot with and without its component and on the three-joint robot: continuous runs at
   tight tolerances agree in the final state to 1e-6 (relative; measured ~1e-13 in q,
   ~1e-11 in q̇), sampled runs take the same steps and agree to round-off;
 * a law written in this file (PD + gravity compensation, under a test-only name)
-  compiles and flies on the fast path, with its own parameters; the reference path,
+  compiles and flies on the fast path, with its own parameters; the numpy oracle,
   which implements only the paper's two laws, refuses it in one line;
 * the kernel index is keyed on the law: its name, and a law's file bytes when it comes
   from outside the package.
@@ -21,6 +21,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from oracle import simulate_reference
 from quadmanip.control.laws import (
     AgentSymbols,
     BaseLaw,
@@ -60,8 +61,7 @@ def both_paths(overrides: dict):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         fast = simulate(load_scenario("example1", overrides=overrides))
-        ref = simulate(load_scenario(
-            "example1", overrides={**overrides, "solver.backend": "reference"}))
+        ref = simulate_reference(load_scenario("example1", overrides=overrides))
     assert fast.extra["backend"] == "compiled" and ref.extra["backend"] == "reference"
     return fast, ref
 
@@ -107,7 +107,7 @@ def test_full_law_sampled_agrees_with_the_reference_to_round_off(robot: str) -> 
 
 def test_full_law_initial_state_matches_the_reference() -> None:
     """[q, q̇, z_φ, m] with m = q̇(0): the layout and values of the reference's state."""
-    from quadmanip.sim.build import build_team
+    from oracle.build import build_team
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -151,13 +151,14 @@ def test_a_law_written_in_a_test_file_flies_on_the_fast_path() -> None:
     assert team.law_name == "test-pd-gravity" and team.memory_size == 0
 
 
-def test_the_reference_path_refuses_a_law_it_does_not_implement() -> None:
+def test_the_oracle_refuses_a_law_it_does_not_implement() -> None:
+    scenario = load_scenario("example1", overrides={"control.law": "test-pd-gravity"})
     with pytest.raises(QuadmanipInputError) as info:
-        load_scenario("example1", overrides={
-            "control.law": "test-pd-gravity", "solver.backend": "reference"})
+        simulate_reference(scenario)
     message = str(info.value)
     assert "\n" not in message and "solver.backend" in message
-    assert "'reference' cannot run this scenario" in message and "test-pd-gravity" in message
+    assert "the reference path cannot run this scenario" in message
+    assert "test-pd-gravity" in message
 
 
 def test_the_kernel_index_is_keyed_on_the_law() -> None:

@@ -173,13 +173,11 @@ def test_sweep_workers_load_the_plugin_shipped_with_the_base(tmp_path) -> None:
 @pytest.mark.filterwarnings("ignore::quadmanip.errors.PhysicalConsistencyWarning")
 def test_both_paths_see_the_same_plugin_graph_options_included() -> None:
     import quadmanip
+    from oracle import simulate_reference
 
-    results = {}
-    for backend in ("fast", "reference"):
-        scn = quadmanip.load_scenario(EXAMPLE / "wheel.toml", overrides={
-            "duration": 0.2, "graph.options": {"hub": 1}, "solver.backend": backend})
-        results[backend] = quadmanip.simulate(scn)
-    fast, ref = results["fast"], results["reference"]
+    scn = quadmanip.load_scenario(EXAMPLE / "wheel.toml", overrides={
+        "duration": 0.2, "graph.options": {"hub": 1}, "solver.backend": "fast"})
+    fast, ref = quadmanip.simulate(scn), simulate_reference(scn)
     assert fast.extra["backend"] == "compiled" and ref.extra["backend"] == "reference"
     np.testing.assert_allclose(fast.q[-1], ref.q[-1], rtol=1e-7, atol=1e-7)
     hub0 = quadmanip.simulate(quadmanip.load_scenario(EXAMPLE / "wheel.toml", overrides={

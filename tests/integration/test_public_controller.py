@@ -194,9 +194,9 @@ def test_summary_json_says_which_backend_ran(runs, tmp_path) -> None:
     assert summarize(fast)["backend"] == "compiled"
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        ref = quadmanip.simulate(quadmanip.load_scenario(
-            "swarm", agents=3, overrides={"duration": 0.1, "solver.backend": "reference"}))
-    assert ref.extra["backend"] == "reference"
-    quadmanip.write_run(ref, tmp_path / "ref", figures=False)
-    summary = json.loads((tmp_path / "ref" / "summary.json").read_text("utf-8"))
-    assert summary["backend"] == "reference"
+        vm = quadmanip.simulate(quadmanip.load_scenario(
+            "swarm", agents=3, overrides={"duration": 0.1, "solver.backend": "casadi-vm"}))
+    assert vm.extra["backend"] == "casadi-vm"
+    quadmanip.write_run(vm, tmp_path / "vm", figures=False)
+    summary = json.loads((tmp_path / "vm" / "summary.json").read_text("utf-8"))
+    assert summary["backend"] == "casadi-vm"

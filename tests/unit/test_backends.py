@@ -1,27 +1,38 @@
-"""quadmanip.backends: what each path can run, from the law's name (issue 11)."""
+"""quadmanip.backends: which backend runs, from the law's and the backend's names (issue 11)."""
 
 from __future__ import annotations
+
+import pytest
 
 from quadmanip import backends
 from quadmanip.model.compiled import find_compiler
 
 
-def test_the_fast_path_runs_every_registered_law(monkeypatch) -> None:
+def test_every_registered_law_runs_on_every_backend(monkeypatch) -> None:
     reason = backends.fast_path_obstacle("no-such-law")
     assert reason is not None and "control.law = 'no-such-law' is not a registered law" in reason
-    assert "full, simplified" in reason
+    assert "full, " in reason and "simplified" in reason
+    for backend in ("auto", "casadi-vm"):
+        assert backends.fast_path_obstacle("full", backend) is None
     if find_compiler() is not None:
-        assert backends.fast_path_obstacle("full") is None  # compiled too (issue 11)
+        assert backends.fast_path_obstacle("full", "compiled") is None
+        assert backends.resolve_backend("auto") == "compiled"
     monkeypatch.setenv("QUADMANIP_NO_COMPILE", "1")
-    for law in ("simplified", "full"):
-        assert backends.fast_path_obstacle(law) == (
-            "no C compiler (or QUADMANIP_NO_COMPILE is set)"
-        )
+    assert backends.resolve_backend("auto") == "casadi-vm"
+    assert backends.resolve_backend("casadi-vm") == "casadi-vm"
+    for name in ("compiled", "fast"):
+        reason = backends.fast_path_obstacle("simplified", name)
+        assert reason is not None and reason.startswith(f"'{name}' cannot run this scenario")
+        assert "no C compiler (or QUADMANIP_NO_COMPILE is set)" in reason
 
 
-def test_the_reference_path_runs_the_paper_laws_only() -> None:
-    assert backends.reference_path_obstacle("simplified") is None
-    assert backends.reference_path_obstacle("full") is None
-    reason = backends.reference_path_obstacle("pd-gravity")
-    assert reason is not None and "control.law = 'pd-gravity'" in reason
-    assert "'simplified' and 'full'" in reason
+@pytest.mark.parametrize("name", ["fast", "compiled"])
+def test_fast_is_the_old_name_of_compiled(name: str) -> None:
+    if find_compiler() is not None:
+        assert backends.resolve_backend(name) == "compiled"
+
+
+def test_reference_is_refused_in_one_line() -> None:
+    reason = backends.backend_obstacle("reference")
+    assert reason is not None and "\n" not in reason
+    assert "test oracle" in reason and all(f"'{b}'" in reason for b in backends.BACKENDS)

@@ -7,14 +7,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from quadmanip.control.attitude import attitude_torque, desired_attitude, sliding_reference
-from quadmanip.control.graph import Graph
-from quadmanip.control.manipulator import arm_torque, coupling_condition
-from quadmanip.control.position import (
+from oracle.attitude import attitude_torque, desired_attitude, sliding_reference
+from oracle.manipulator import arm_torque, coupling_condition
+from oracle.position import (
     consensus_force,
     position_force,
     velocity_consensus_force,
 )
+from quadmanip.control.graph import Graph
 from quadmanip.control.references import JointReference, SoftStart, smoothstep
 from quadmanip.model.rotations import body_z_axis, rotation_body
 

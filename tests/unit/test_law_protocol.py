@@ -1,9 +1,8 @@
 """The per-agent law protocol (quadmanip.control.laws): no compiler needed.
 
 The laws are CasADi expressions; here they are built and evaluated in CasADi's virtual
-machine. Their agreement with the numpy reference on whole runs is
-tests/integration/test_laws.py's; that the compiled path and the laws import neither the
-numpy laws nor the reference path is a contract of ``lint-imports`` (pyproject.toml).
+machine. Their agreement with the numpy oracle (tests/oracle/) on whole runs is
+tests/integration/test_laws.py's, per kernel call tests/oracle/test_oracle_properties.py's.
 """
 
 from __future__ import annotations
@@ -14,10 +13,10 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from oracle.scheme import DistributedController
 from quadmanip import registry
 from quadmanip.control.laws import AgentLaw, AgentSymbols, BaseLaw, LawOutput, make_law
 from quadmanip.control.laws.protocol import COMMON_PARAMETERS, Parameter
-from quadmanip.control.scheme import DistributedController
 from quadmanip.model.presets import paper_spec
 from quadmanip.registry import PluginError
 from quadmanip.sim.fast import symbolic
@@ -33,7 +32,8 @@ def test_the_built_in_laws_are_registered_agent_laws() -> None:
 def test_an_unknown_law_is_one_line_with_the_choices() -> None:
     with pytest.raises(PluginError) as info:
         make_law("nothing")
-    assert "\n" not in str(info.value) and "full, simplified" in str(info.value)
+    message = str(info.value)  # plugins loaded by other tests may add names between
+    assert "\n" not in message and "full, " in message and "simplified" in message
 
 
 class _Hover(BaseLaw):

@@ -131,7 +131,6 @@ def test_a_log_that_cannot_fit_is_refused_with_the_estimate(good, monkeypatch):
     streamed = {**big, "output.stream": True}
     if fast_path_obstacle(Scenario.model_validate(tomllib.loads(GOOD))) is None:
         assert load_scenario(good, streamed).output.stream is True
-    error(good, {**streamed, "solver.backend": "reference"})  # keeps the log in memory
     # and the default "auto" streams when the log is large
     if fast_path_obstacle(Scenario.model_validate(tomllib.loads(GOOD))) is None:
         load_scenario(good, {"duration": 1e4, "output.sample_dt": 1e-3})
@@ -154,7 +153,7 @@ def test_check_and_run_refuse_inverted_fault_limits_alike(good):
     msg = error(good, bad)
     assert "faults.actuators.thrust_min (override)" in msg and "thrust_min <= thrust_max" in msg
     # a Python user who skips the loader meets the same function at run time
-    raw = apply_overrides(tomllib.loads(GOOD), {**bad, "solver.backend": "reference"})
+    raw = apply_overrides(tomllib.loads(GOOD), bad)
     with pytest.raises(QuadmanipInputError) as info, warnings.catch_warnings():
         warnings.simplefilter("ignore")
         simulate(Scenario.model_validate(raw))

@@ -90,7 +90,7 @@ def test_options_a_topology_does_not_take_or_needs() -> None:
     with pytest.raises(QuadmanipInputError, match=r"^graph\.k: required for topology"):
         make_topology("k_nearest", 0.5)
     with pytest.raises(QuadmanipInputError, match=r"^graph\.topology: unknown topology 'torus'; "
-                       r"choose one of complete, custom, .*star, or register your own"):
+                       r"choose one of complete, custom, .*star, (.*, )?or register your own"):
         make_topology("torus", 0.5)
 
 

@@ -52,7 +52,7 @@ def robot_for_scenario(scenario: Any) -> Any:
     """The :class:`AerialManipulator` a scenario (object, dict or None) names; default paper."""
     from quadmanip.errors import PhysicalConsistencyWarning
     from quadmanip.model import presets
-    from quadmanip.sim.build import robot_for
+    from quadmanip.sim.setup import robot_for
 
     component = has_component(scenario)
     preset = scenario_get(scenario, "robot", "preset", default="paper")

@@ -15,9 +15,10 @@ Definitions (positions are the quadrotor centres of mass, eq. 7):
 * collisions: distinct episodes, per pair, of distance ≤ r (the safe distance), from the
   logged samples and from the run's ``collision`` events (an event inside, or one sample
   next to, a logged episode of the same pair is the same episode).
-* backend: what computed the run, from ``result.extra["backend"]``: "compiled" (the fast
-  path's C kernels) or "reference" (the numpy reference path, which also runs where no C
-  compiler is found); None for a Result that does not say.
+* backend: what computed the run, from ``result.extra["backend"]``: "compiled" (the C
+  kernels) or "casadi-vm" (the same CasADi functions in CasADi's virtual machine, where
+  no C compiler is found or asked for; "reference" in runs of the numpy test oracle);
+  None for a Result that does not say.
 """
 
 from __future__ import annotations

@@ -117,7 +117,7 @@ def coefficient_and_slope(
     """(c, dc/d(d²)) of eq. (43) from squared distances, for R² > r² > 0 already checked.
 
     The one implementation of the potential's pair terms: :func:`pair_gradient_coefficient`,
-    the reference path and the fast path's built-in safety filter "apf"
+    the numpy test oracle (tests/oracle) and the simulator's built-in safety filter "apf"
     (:mod:`quadmanip.control.safety.apf`, its Hessian blocks c I + 2 c' d dᵀ included) all
     call it. ``slope`` False: the second entry is None. No checks: an inner loop.
     """

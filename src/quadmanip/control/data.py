@@ -1,7 +1,7 @@
 """Plain data every control path shares: the paper's gains and what a controller asks for.
 
 Both the compiled laws (:mod:`quadmanip.control.laws`, inside the fast path's kernels) and
-the numpy scheme (:mod:`quadmanip.control.scheme`, the reference path) use these, so
+the numpy test oracle (tests/oracle/scheme.py) use these, so
 neither imports the other for them.
 """
 

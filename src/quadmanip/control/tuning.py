@@ -11,10 +11,11 @@ terms gone), so K = ω_s · diag(M(q_hover)) block by block gives every sliding 
 rate ω_s at hover (the arm hanging, where link 1's axial inertia is smallest, so ω_s
 is the fastest it ever gets). The references' rates Λ_φ, Λ_α are set below ω_s, and
 ω_s below a tenth of the control rate: at 1 kHz with ω_s = 50 1/s, T·rate = 0.05
-against the zero-order hold's stability limit 2 (``sim.build.check_control_rate``), and
-the continuous closed loop's fastest eigenvalue is ~50 1/s, not ~2·10⁴, so it is not
-stiff. K²_α = 0: the K²_α coupling of (78) needs K¹_α − λ_max(A) K²_α > 0, which a
-k-nearest graph with up to ~2k neighbours makes tight; 0 always satisfies it.
+against the zero-order hold's stability limit 2
+(``sim.fast.build.check_control_rate_fast``), and the continuous closed loop's fastest
+eigenvalue is ~50 1/s, not ~2·10⁴, so it is not stiff. K²_α = 0: the K²_α coupling of
+(78) needs K¹_α − λ_max(A) K²_α > 0, which a k-nearest graph with up to ~2k neighbours
+makes tight; 0 always satisfies it.
 """
 
 from __future__ import annotations

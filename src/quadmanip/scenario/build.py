@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 
-from quadmanip.backends import fast_path_obstacle
+from quadmanip.backends import fast_path_obstacle, resolve_backend
 from quadmanip.errors import QuadmanipInputError
 from quadmanip.scenario.schema import Scenario
 from quadmanip.sim.controller import CompiledPlant, TeamController
@@ -45,8 +45,9 @@ def controller_for(scenario: Scenario, rate: float | None = None) -> TeamControl
 
     Refused (:class:`~quadmanip.errors.QuadmanipInputError`): a continuous scenario without
     ``rate``, a scenario with faults (they are stages of ``simulate()``'s loop), a law
-    the compiled path cannot run or no C compiler. Warns as ``simulate()`` does
-    (``SampledRateWarning``) when the rate is too slow for the gains.
+    the closed loop cannot run, or ``solver.backend = "compiled"`` without a C compiler.
+    Warns as ``simulate()`` does (``SampledRateWarning``) when the rate is too slow for
+    the gains.
     """
     from quadmanip.sim.fast.build import build_fast_team, check_control_rate_fast
     from quadmanip.sim.fast.native import NativeUnavailable
@@ -57,11 +58,14 @@ def controller_for(scenario: Scenario, rate: float | None = None) -> TeamControl
             "controller_for: the scenario has faults, which are stages of simulate()'s "
             "loop; the public controller is the fault-free one (turn [faults] off)"
         )
-    reason = fast_path_obstacle(scenario.control.law)
+    reason = fast_path_obstacle(scenario.control.law, scenario.solver.backend)
     if reason is not None:
         raise QuadmanipInputError(f"controller_for: {reason}")
+    from quadmanip.sim.fast.vm import use_vm
+
     try:
-        team = build_fast_team(scenario)[0]
+        with use_vm(resolve_backend(scenario.solver.backend) == "casadi-vm"):
+            team = build_fast_team(scenario)[0]
     except NativeUnavailable as exc:
         raise QuadmanipInputError(f"controller_for: {exc}") from None
     assert scenario.control.rate is not None

@@ -80,7 +80,7 @@ def log_samples(scn: Any) -> int:
 def _fast_path_possible(scn: Any) -> bool:
     from quadmanip.scenario.runnable import fast_path_obstacle
 
-    return scn.solver.backend != "reference" and fast_path_obstacle(scn) is None
+    return fast_path_obstacle(scn) is None
 
 
 def log_bytes(scn: Any, n_joints: int) -> tuple[int, int, bool]:

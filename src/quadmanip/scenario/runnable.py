@@ -12,48 +12,25 @@ from __future__ import annotations
 from typing import Any
 
 from quadmanip import backends
-from quadmanip.control.safety import reference_path_obstacle as filter_obstacle
 from quadmanip.scenario.messages import ScenarioError
 
 
 def fast_path_obstacle(scenario: Any) -> str | None:
-    """Why the compiled fast path cannot run ``scenario`` here (None: it can).
-
-    :func:`quadmanip.backends.fast_path_obstacle` for the scenario's control law: the rule
-    the simulator applies too.
-    """
-    return backends.fast_path_obstacle(scenario.control.law)
+    """Why the closed loop cannot run ``scenario`` on its ``solver.backend`` (None: it
+    can): :func:`quadmanip.backends.fast_path_obstacle` for the scenario's control law and
+    backend, the rule the simulator applies."""
+    return backends.fast_path_obstacle(scenario.control.law, scenario.solver.backend)
 
 
 def check_backend(scenario: Any) -> None:
-    """A ``solver.backend`` that cannot run the scenario, refused: "fast" where the fast
-    path cannot, "reference" for a law or safety filter only the fast path implements (a
-    plugin's), "auto" where neither can."""
-    backend = scenario.solver.backend
-    if backend == "fast":
-        reason = fast_path_obstacle(scenario)
-        if reason is not None:
-            raise ScenarioError(
-                "solver.backend",
-                f"'fast' cannot run this scenario: {reason}; use backend = 'auto' or 'reference'",
-            )
-        return
-    reference = backends.reference_path_obstacle(scenario.control.law) or (
-        filter_obstacle(scenario.avoidance.kind) if scenario.avoidance.enabled else None)
-    if reference is None:
-        return
-    if backend == "reference":
-        raise ScenarioError(
-            "solver.backend",
-            f"'reference' cannot run this scenario: {reference}; use backend = 'auto' or 'fast'",
-        )
-    fast = fast_path_obstacle(scenario)
-    if fast is not None:
-        raise ScenarioError(
-            "solver.backend",
-            f"no backend can run this scenario: the fast path: {fast}; the reference path: "
-            f"{reference}",
-        )
+    """A ``solver.backend`` that cannot run the scenario, refused: "reference" (the numpy
+    path is a test oracle now), "compiled" without a C compiler, an unregistered law."""
+    reason = fast_path_obstacle(scenario)
+    if reason is not None:
+        backend = scenario.solver.backend
+        if not reason.startswith(f"'{backend}'"):
+            reason = f"'{backend}' cannot run this scenario: {reason}"
+        raise ScenarioError("solver.backend", reason)
 
 
 def fault_thrust_limits(

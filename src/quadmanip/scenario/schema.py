@@ -188,11 +188,11 @@ class SolverConfig(_Strict):
         default=1e-8, description=f"absolute tolerance, {span(0, ATOL_MAX, open_lo=True)}")
     max_step: Step = Field(default=0.05, description=f"largest solver step, {_STEP}")
     dt: Step = Field(default=1e-3, description=f"fixed plant step (sampled runs and RK4), {_STEP}")
-    # "auto": the compiled fast path (quadmanip.sim.fast) when it supports the scenario
-    # (any registered law, faults included, a C compiler), else the reference numpy path
-    # (the paper's two laws only); "fast" or "reference" forces one (an error where it
-    # cannot run).
-    backend: Literal["auto", "fast", "reference"] = "auto"
+    # "compiled": the C kernels (quadmanip.sim.fast.native); "casadi-vm": the same CasADi
+    # functions in CasADi's virtual machine (no C compiler needed); "auto": compiled where
+    # a C compiler is found, else casadi-vm (quadmanip.backends). "fast" is the old name
+    # of "compiled"; "reference" is refused in one line (the numpy path is a test oracle).
+    backend: Literal["auto", "compiled", "casadi-vm", "fast", "reference"] = "auto"
 
 
 class OutputConfig(_Strict):

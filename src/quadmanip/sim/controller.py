@@ -170,7 +170,7 @@ class CompiledPlant:
     ``spec``: the robot every agent is (:class:`~quadmanip.model.AerialManipulatorSpec`);
     ``law``: which compiled library to take the plant step from (the plant is the same in
     every one; give the controller's law to share its library instead of compiling
-    another). Needs a C compiler, as the fast path does.
+    another). In C, or in CasADi's VM without a C compiler (as the fast path).
     """
 
     def __init__(self, spec: AerialManipulatorSpec, plant_dt: float = 1e-3,
@@ -179,11 +179,12 @@ class CompiledPlant:
             raise ValueError(f"plant_dt must be > 0, got {plant_dt!r}")
         from quadmanip.control.laws import law_source_key
         from quadmanip.sim.fast.team import sampled_library
+        from quadmanip.sim.fast.vm import vm_selected
 
         self.spec = spec
         self.plant_dt = float(plant_dt)
         self.n_dof = spec.n_dof
-        self._library = sampled_library(spec, law, law_source_key(law) or "")
+        self._library = sampled_library(spec, law, law_source_key(law) or "", vm_selected())
 
     def __repr__(self) -> str:
         return f"CompiledPlant({self.spec.name!r}, plant_dt={self.plant_dt:g})"

@@ -1,8 +1,8 @@
-"""From a validated Scenario to the arrays both simulation paths share.
+"""From a validated Scenario to the arrays a team is built from.
 
 The robot spec, the initial state, the offsets, targets and gains, and the sampled-rate
-check: the compiled fast path (:mod:`quadmanip.sim.fast.build`) and the reference path
-(:mod:`quadmanip.sim.build`) build their teams from these, so neither imports the other.
+check: the closed loop (:mod:`quadmanip.sim.fast.build`) and the numpy test oracle
+(tests/oracle/build.py) build their teams from these.
 ``scenario`` is a :class:`quadmanip.scenario.schema.Scenario`, read by attribute (the sim
 layer does not import the scenario layer, pyproject.toml's import contracts).
 """
@@ -11,17 +11,18 @@ from __future__ import annotations
 
 import dataclasses
 import warnings
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
 
 from quadmanip.control.data import Gains
 from quadmanip.errors import PhysicalConsistencyWarning
-from quadmanip.model import AerialManipulatorSpec, presets
+from quadmanip.model import AerialManipulator, AerialManipulatorSpec, presets
 
 __all__ = [
     "PRESETS", "SampledRateWarning", "initial_conditions", "loop_rate", "per_joint",
-    "robot_spec", "team_parameters", "warn_if_rate_too_slow",
+    "robot_for", "robot_spec", "team_parameters", "warn_if_rate_too_slow",
 ]
 
 PRESETS = {
@@ -33,6 +34,14 @@ PRESETS = {
 
 class SampledRateWarning(UserWarning):
     """A control rate too slow for the gains: the sampled loop will be inaccurate or unstable."""
+
+
+@lru_cache(maxsize=16)
+def robot_for(spec: AerialManipulatorSpec) -> AerialManipulator:
+    """One AerialManipulator per spec per process (building one compiles its dynamics)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return AerialManipulator(spec)
 
 
 def robot_spec(scenario: Any) -> AerialManipulatorSpec:

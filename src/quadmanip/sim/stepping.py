@@ -1,7 +1,7 @@
 """Stepping a scipy ODE solver (or fixed-step RK4) one step at a time, with dense output.
 
-Shared by both time loops, the compiled fast path's (:mod:`quadmanip.sim.fast.run`) and
-the reference path's (:mod:`quadmanip.sim.integrate`): the solvers by name, the logging
+Shared by the time loops (:mod:`quadmanip.sim.fast.run`) and the numpy test oracle's
+(tests/oracle/integrate.py): the solvers by name, the logging
 grid, the bisection that locates an event on a step's dense output, and the steppers.
 """
 

@@ -3,8 +3,8 @@
     u_f = M12 φ̈ + M13 α̈ + (76),   u_τ = M21 p̈ + M23 α̈ + (77),   u_α = M31 p̈ + M32 φ̈ + (78)
 
 q̈ cannot be measured; the law estimates it from q̇ and keeps what it needs as memory m
-(n_dof entries), as the reference path does (:mod:`quadmanip.sim.team`,
-:func:`quadmanip.sim.integrate.run_sampled`):
+(n_dof entries), as the numpy test oracle does (tests/oracle/team.py,
+tests/oracle/integrate.py):
 
 * continuous runs: m is a first-order low-pass filter of q̇ with the φ̇_d filter's time
   constant τ (``memory_time``), ṁ = (q̇ − m)/τ, and q̈ ≈ (q̇ − m)/τ;

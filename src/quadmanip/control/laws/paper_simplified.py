@@ -8,7 +8,7 @@ with w_f = −Σ_j ∂V_ij/∂p_i − s(t)(L_A(p − δ))_i − (L_B ṗ)_i hear
 sliding references of (63)/(71) (φ̇_r = −Λ_φ(φ − φ_d) [+ φ̇_d], s = ẋ − ẋ_r) and φ_d from
 u_f (errata 7). The full law (45)/(64)/(72) adds the inertial couplings M_ij q̈_j to each
 row (:func:`paper_forces` with ``acc``; :mod:`.paper_full`). The same terms, in the same
-order, as the numpy reference (:class:`quadmanip.control.scheme.DistributedController`).
+order, as the numpy oracle (tests/oracle/scheme.py's ``DistributedController``).
 """
 
 from __future__ import annotations

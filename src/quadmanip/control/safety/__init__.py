@@ -5,8 +5,8 @@
 built-in is the paper's artificial potential (42)-(43), "apf" (:mod:`.apf`), registered
 (kind "safety") on import; :func:`make_filter` builds one by name from a scenario's
 ``[avoidance]``. A user's filter is one file with ``@register("safety", NAME)``
-(docs/extending.md); the compiled fast path runs every registered filter, the reference
-path the potential only.
+(docs/extending.md); the simulator runs every registered filter, the numpy test oracle
+(tests/oracle) the potential only.
 """
 
 from __future__ import annotations

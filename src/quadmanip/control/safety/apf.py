@@ -2,7 +2,7 @@
 
 f_ij = −∂V_ij/∂p_i = −c(d²) (p_i − p_j), with c of eq. (43) from
 :func:`quadmanip.control.avoidance.coefficient_and_slope` (the one implementation, which
-the reference path calls too), and its Jacobian ∂f_ij/∂p_i = −(c I + 2 c' d dᵀ), the
+the numpy test oracle calls too), and its Jacobian ∂f_ij/∂p_i = −(c I + 2 c' d dᵀ), the
 potential's Hessian block, for the stiff solvers' exact Jacobian. Options: the scenario's
 ``avoidance.detection_radius`` R and ``avoidance.safe_distance`` r.
 """

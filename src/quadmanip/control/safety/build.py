@@ -23,7 +23,7 @@ __all__ = ["FIELDS", "REFERENCE_FILTERS", "make_filter", "parameters",
 
 #: Options that are fields of ``[avoidance]`` itself; the rest come from its ``options``.
 FIELDS = ("detection_radius", "safe_distance")
-#: The filters the numpy reference path implements (quadmanip.control.avoidance).
+#: The filters the numpy test oracle implements (tests/oracle, on control.avoidance).
 REFERENCE_FILTERS = ("apf",)
 
 
@@ -96,8 +96,8 @@ def make_filter(name: str, detection_radius: float, safe_distance: float,
 
 
 def reference_path_obstacle(name: str) -> str | None:
-    """Why the numpy reference path cannot run the safety filter ``name`` (None: it can)."""
+    """Why the numpy test oracle cannot run the safety filter ``name`` (None: it can)."""
     if name not in REFERENCE_FILTERS:
-        return (f"avoidance.kind = '{name}' (the reference path implements only "
+        return (f"avoidance.kind = '{name}' (the numpy oracle implements only "
                 f"{' and '.join(repr(n) for n in REFERENCE_FILTERS)})")
     return None

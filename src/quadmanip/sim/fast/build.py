@@ -101,10 +101,10 @@ def _edges(adjacency: sp.csr_matrix) -> list[tuple[int, int]]:
 
 
 def fastest_loop_rate_fast(team: FastTeam) -> float:
-    """quadmanip.sim.build.fastest_loop_rate for a FastTeam (same formula, M at hover)."""
+    """The fastest closed-loop rate of a FastTeam's gains (sim.setup.loop_rate, M at hover)."""
     return loop_rate(team.mass_matrix(np.zeros(team.n_dof)), team.gains)
 
 
 def check_control_rate_fast(team: FastTeam, rate: float) -> None:
-    """quadmanip.sim.build.check_control_rate for a FastTeam (the same warning)."""
+    """Warn when a sampled controller at ``rate`` Hz is too slow for the gains."""
     warn_if_rate_too_slow(fastest_loop_rate_fast(team), rate)

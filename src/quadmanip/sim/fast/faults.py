@@ -34,6 +34,7 @@ import scipy.sparse as sp
 from quadmanip.model.spec import AerialManipulatorSpec
 from quadmanip.sim.fast import native, symbolic
 from quadmanip.sim.fast.messages import linear_blocks
+from quadmanip.sim.fast.vm import load_library
 from quadmanip.sim.faults.common import EPS, MAX_STALE_SLOTS
 from quadmanip.sim.faults.disturbance import AirFlow, Bodies, kernel_wind, make_disturbance
 from quadmanip.sim.faults.exchange import Drops, History, drop_changes, exchange_for
@@ -46,17 +47,17 @@ from quadmanip.sim.signals import Actuation
 
 
 @lru_cache(maxsize=8)
-def wind_library(spec: AerialManipulatorSpec) -> native.NativeLibrary:
+def wind_library(spec: AerialManipulatorSpec, vm: bool = False) -> native.NativeLibrary:
     """The compiled (cl_coms, cl_drag, cl_plant_wind) kernels of :func:`symbolic.wind_functions`."""
 
     def build() -> tuple[list[Any], Any]:
         return list(symbolic.wind_functions(spec)), None
 
-    return native.NativeLibrary(build, tag="cl_wind", robot=spec.name)
+    return load_library(build, tag="cl_wind", robot=spec.name, vm=vm)
 
 
 @lru_cache(maxsize=8)
-def motion_library(spec: AerialManipulatorSpec) -> native.NativeLibrary:
+def motion_library(spec: AerialManipulatorSpec, vm: bool = False) -> native.NativeLibrary:
     """cl_com_velocity(q, q̇) -> the bodies' centre-of-mass velocities J_v,b q̇ (3 nb), for
     a disturbance that reads them (a force passed in the wind's layout)."""
 
@@ -71,7 +72,7 @@ def motion_library(spec: AerialManipulatorSpec) -> native.NativeLibrary:
                           ["q", "qd"], ["velocity"], {"cse": True})
         return [vel], None
 
-    return native.NativeLibrary(build, tag="cl_motion", robot=spec.name)
+    return load_library(build, tag="cl_motion", robot=spec.name, vm=vm)
 
 
 def _remove(adjacency: sp.csr_matrix, edges: list[tuple[int, int]],
@@ -120,7 +121,7 @@ class FastFaults:
         # air the same at every body (the wind without turbulence): no centres needed
         self.uniform_wind = isinstance(self.wind, AirFlow) and bool(self.wind.uniform)
         if self.wind is not None:
-            lib = wind_library(team.spec)
+            lib = wind_library(team.spec, team.vm)
             self._coms, self._drag, self._plant, self._step = (
                 lib["cl_coms"], lib["cl_drag"], lib["cl_plant_wind"], lib["cl_step_wind"])
             self._velocities: Any = None  # cl_com_velocity, built on first use
@@ -234,7 +235,7 @@ class FastFaults:
 
         def velocities() -> np.ndarray:
             if self._velocities is None:
-                self._velocities = motion_library(self.team.spec)["cl_com_velocity"]
+                self._velocities = motion_library(self.team.spec, self.team.vm)["cl_com_velocity"]
             return self._velocities(self.n, q, np.ascontiguousarray(qd, dtype=float))[0]
 
         return Bodies(self.body_names, self.drag, self.n, lambda: self._coms(self.n, q)[0],

@@ -1,12 +1,13 @@
-"""The fast path's time loops: the same semantics as :mod:`quadmanip.sim.integrate`.
+"""The time loops, the package's only ones: one continuous, one sampled (issue 11).
 
 ``run_continuous_fast`` steps a scipy ``OdeSolver`` (or fixed-step RK4) on
 :meth:`FastTeam.rhs` with the exact Jacobian :meth:`FastTeam.jacobian`; ``run_sampled_fast``
 holds the controller's commands for one period and takes the plant's RK4 sub-steps in C.
-Logging, event detection (with the same bisection on the dense output), the first-order
-φ_d filter of sampled runs and the counters follow ``integrate.run_continuous`` and
-``integrate.run_sampled`` line by line; only the cheap "nothing happened" checks are done
-here, and whenever one fires the reference :class:`Monitor` decides and words the event.
+Both run on compiled kernels or on CasADi's VM alike (:mod:`.vm`). The numpy oracle's
+loops (tests/oracle/integrate.py) have the same semantics: logging, event detection (the
+same bisection on the dense output), the first-order φ_d filter of sampled runs and the
+counters; only the cheap "nothing happened" checks are done here, and whenever one fires
+:class:`Monitor` decides and words the event.
 """
 
 from __future__ import annotations

@@ -105,7 +105,8 @@ def simulate_fast(scenario: Scenario, progress: Progress | None = None,
     series = rec.series()
     extra: dict[str, Any] = {
         "min_step_distance": _min_step_distance(rec),
-        "backend": "compiled",  # C kernels (sim/fast/native.py); summary.json says so
+        # C kernels (sim/fast/native.py) or CasADi's VM (sim/fast/vm.py); summary.json says
+        "backend": "casadi-vm" if team.vm else "compiled",
         "jacobian_evaluations": rec.jacobian_evaluations,
         "build_time": build_time,
         "pair_stats": rec.pair_stats,

@@ -9,11 +9,11 @@ cross-agent sums (the Laplacian consensus terms, the avoidance gradient and the 
 coupling) come in as one input vector ``w`` per agent and are computed outside, sparsely,
 for the whole team (:mod:`.team`).
 
-The allocation and plant are those of the reference path term by term
-(``quadmanip.model.actuation.allocate`` (70) with the limits of
-``quadmanip.sim.plant.Actuators``, ``generalized_force`` (34)), and the paper's laws
-those of ``quadmanip.control.scheme``: only the evaluation order of floating-point sums
-differs, so the two paths agree to round-off (tests/integration/test_fast_path.py).
+The allocation and plant are those of the numpy test oracle term by term
+(``quadmanip.model.actuation.allocate`` (70) with the limits of tests/oracle/plant.py's
+``Actuators``, ``generalized_force`` (34)), and the paper's laws those of
+tests/oracle/scheme.py: only the evaluation order of floating-point sums differs, so the
+two agree to round-off (tests/oracle/test_oracle_properties.py).
 
 Inputs of the functions built here (one agent):
 

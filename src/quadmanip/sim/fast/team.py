@@ -1,6 +1,7 @@
 """The fast closed loop of n agents: compiled per-agent kernels + sparse cross-agent terms.
 
-:class:`FastTeam` evaluates the same closed loop as :class:`quadmanip.sim.team.Team`
+:class:`FastTeam` evaluates the same closed loop as the numpy oracle's ``Team``
+(tests/oracle/team.py)
 (a control law by name, :mod:`quadmanip.control.laws`; allocation (70), rotor and joint
 limits, dynamics (22)):
 
@@ -31,6 +32,7 @@ from quadmanip.model.spec import AerialManipulatorSpec
 from quadmanip.sim.fast import native, symbolic
 from quadmanip.sim.fast.messages import MessageTerms
 from quadmanip.sim.fast.pairs import Pairs, PairTerms, flat_index
+from quadmanip.sim.fast.vm import load_library, vm_selected
 from quadmanip.sim.signals import Actuation, Signals
 
 __all__ = ["FastTeam", "Pairs", "continuous_library", "sampled_library"]
@@ -53,23 +55,24 @@ def _index_key(parts: str, law: str, source: str | None) -> str | None:
 @lru_cache(maxsize=8)
 def continuous_library(spec: AerialManipulatorSpec, filtered: bool, faulty: bool = False,
                        sensed: bool = False, law: str = "simplified",
-                       source: str | None = None) -> native.NativeLibrary:
+                       source: str | None = None, vm: bool = False) -> native.NativeLibrary:
     """The compiled (rhs, jac, mass) kernels of the continuous loop under the control law
     ``law`` (cached on disk, here); ``faulty``/``sensed``: the kernels with the fault
     input (symbolic.closed_loop_symbols). ``source``: the law's
-    :func:`~quadmanip.control.laws.law_source_key` (looked up when None; "" for none)."""
+    :func:`~quadmanip.control.laws.law_source_key` (looked up when None; "" for none).
+    ``vm``: the same functions in CasADi's virtual machine (:mod:`.vm`), no C."""
 
     def build() -> tuple[list[Any], Any]:
         return list(symbolic.continuous_functions(spec, filtered, faulty, sensed, law)), None
 
     tag = "cl_cont" if not faulty else ("cl_cfs" if sensed else "cl_cf")
     key = _index_key(f"{spec!r}|{filtered}|{faulty}|{sensed}", law, source)
-    return native.NativeLibrary(build, tag=tag, robot=spec.name, key=key)
+    return load_library(build, tag=tag, robot=spec.name, key=key, vm=vm)
 
 
 @lru_cache(maxsize=8)
 def sampled_library(spec: AerialManipulatorSpec, law: str = "simplified",
-                    source: str | None = None) -> native.NativeLibrary:
+                    source: str | None = None, vm: bool = False) -> native.NativeLibrary:
     """The compiled (control, plant RK4 step, mass) kernels of the sampled loop under the
     control law ``law`` (``source`` as for :func:`continuous_library`)."""
 
@@ -78,7 +81,7 @@ def sampled_library(spec: AerialManipulatorSpec, law: str = "simplified",
         return [control, step, mass], step
 
     key = _index_key(repr(spec), law, source)
-    return native.NativeLibrary(build, tag="cl_samp", robot=spec.name, key=key)
+    return load_library(build, tag="cl_samp", robot=spec.name, key=key, vm=vm)
 
 
 class FastTeam(PairTerms, MessageTerms):
@@ -176,10 +179,12 @@ class FastTeam(PairTerms, MessageTerms):
         self.faults: Any = None  # quadmanip.sim.fast.faults.FastFaults, or None
         self.faulty_kernel = mode == "continuous" and kernel != "nominal"
         self._neutral_f: np.ndarray | None = None
+        #: True: the kernels run in CasADi's VM (solver.backend "casadi-vm", or no C)
+        self.vm = vm_selected()
         if mode == "continuous":
             sensed = kernel == "faulty-sensed"
             lib = continuous_library(spec, self.filtered_rate, self.faulty_kernel, sensed,
-                                     law, law_source_key(law) or "")
+                                     law, law_source_key(law) or "", self.vm)
             tag = "f" if self.filtered_rate else "z"
             if self.faulty_kernel:
                 tag = ("Fs" if sensed else "F") + tag
@@ -190,7 +195,7 @@ class FastTeam(PairTerms, MessageTerms):
             self.par = self._parameters(rate_on=self.filtered_rate, memory_time=tau)
             self._jacobian_structure()
         else:
-            lib = sampled_library(spec, law, law_source_key(law) or "")
+            lib = sampled_library(spec, law, law_source_key(law) or "", self.vm)
             self._lib = lib
             self._control = lib["cl_control"]
         self._mass = lib["cl_mass"]

@@ -1,7 +1,7 @@
 """Faults in flight (issue 6) as stages of the closed loop, on both paths.
 
-Each kind of fault is one idea in one module, shared by the reference (numpy) path and
-the compiled fast path (:mod:`quadmanip.sim.fast.faults`):
+Each kind of fault is one idea in one module, composed into the closed loop's kernels by
+:mod:`quadmanip.sim.fast.faults` (and by the numpy test oracle, tests/oracle/faults.py):
 
 * :mod:`.sensing` — seeded smooth Gaussian noise on what each agent believes of its own
   state (and so transmits), and the avoidance's sensing range: the kernel's inputs
@@ -14,7 +14,6 @@ the compiled fast path (:mod:`quadmanip.sim.fast.faults`):
   "disturbance"); :mod:`.wind`, the built-in "wind": constant wind, gusts and turbulence
   through linear drag, an external generalised force into the plant;
 * actuator limits are the kernels' own limits, replaced (:func:`.failures.actuator_limits`);
-* :mod:`.reference` — the reference path's controller under faults and its hooks;
 * :mod:`.report` — what the faults did in a run (``result.extra["faults"]``).
 
 The summary's ``faults`` entry is analysis: :func:`quadmanip.analysis.faults.fault_summary`
@@ -29,7 +28,6 @@ from quadmanip.sim.faults.common import counter_generator
 from quadmanip.sim.faults.disturbance import AirFlow, Bodies, BodyForce, Disturbance, WindField
 from quadmanip.sim.faults.exchange import Drops, Exchange, History, message_times
 from quadmanip.sim.faults.failures import FaultMonitor, Timeline
-from quadmanip.sim.faults.reference import FaultModel, FaultyController, attach_faults
 from quadmanip.sim.faults.report import fault_report
 from quadmanip.sim.faults.sensing import Sensing, SensingNoise
 from quadmanip.sim.faults.wind import Wind, body_kinematics, drag_coefficients
@@ -41,16 +39,13 @@ __all__ = [
     "Disturbance",
     "Drops",
     "Exchange",
-    "FaultModel",
     "FaultMonitor",
-    "FaultyController",
     "History",
     "Sensing",
     "SensingNoise",
     "Timeline",
     "Wind",
     "WindField",
-    "attach_faults",
     "body_kinematics",
     "counter_generator",
     "drag_coefficients",

@@ -13,14 +13,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quadmanip.control.attitude import attitude_torque, desired_attitude, sliding_reference
-from quadmanip.control.data import ControlOutput, Gains
-from quadmanip.control.manipulator import arm_torque
-from quadmanip.control.position import (
+from oracle.attitude import attitude_torque, desired_attitude, sliding_reference
+from oracle.manipulator import arm_torque
+from oracle.position import (
     consensus_force,
     position_force,
     velocity_consensus_force,
 )
+from quadmanip.control.data import ControlOutput, Gains
 from quadmanip.control.references import JointReference, SoftStart
 
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from quadmanip.control.attitude import sliding_torque
+from oracle.attitude import sliding_torque
 
 
 def arm_torque(

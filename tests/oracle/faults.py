@@ -16,10 +16,10 @@ from typing import Any
 
 import numpy as np
 
+from oracle.position import position_force
+from oracle.scheme import ControlOutput, DistributedController
 from quadmanip.control.avoidance import pair_gradient_coefficient, sensed_pairs
 from quadmanip.control.graph import Graph
-from quadmanip.control.position import position_force
-from quadmanip.control.scheme import ControlOutput, DistributedController
 from quadmanip.model import AerialManipulator
 from quadmanip.model.actuation import RotorLimits
 from quadmanip.sim.faults.common import EPS, MAX_STALE_SLOTS
@@ -313,7 +313,7 @@ class FaultModel:
         euler_memory: np.ndarray | None, memory_time: float, acc: np.ndarray | None,
     ) -> Any:
         """Team.control under faults: sensed state, faulty messages, failed agents."""
-        from quadmanip.sim.team import Signals
+        from oracle.team import Signals
 
         if self._phase is None:
             self.start(0.0, x)

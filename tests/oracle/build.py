@@ -1,34 +1,34 @@
-"""From a validated Scenario to a Team: robots, graphs, controller, actuators, initial state."""
+"""The oracle's team from a validated Scenario: robots, graphs, controller, actuators, start.
+
+The numpy transcription of the laws (tests/oracle/) implements the paper's two laws and
+the potential field only; a scenario with anything else is refused in one line.
+"""
 
 from __future__ import annotations
 
-import warnings
-from functools import lru_cache
-
 import numpy as np
 
-from quadmanip.backends import reference_path_obstacle
+from oracle.plant import Actuators
+from oracle.scheme import DistributedController
+from oracle.team import Team
 from quadmanip.control.avoidance import make_apf
 from quadmanip.control.graph import Graph, make_graph
 from quadmanip.control.references import JointReference, SoftStart
 from quadmanip.control.safety import reference_path_obstacle as filter_obstacle
-from quadmanip.control.scheme import DistributedController
 from quadmanip.errors import QuadmanipInputError
-from quadmanip.model import AerialManipulator, AerialManipulatorSpec
 from quadmanip.model.actuation import RotorLimits
 from quadmanip.scenario.schema import GraphConfig, Scenario
-from quadmanip.sim.plant import Actuators
 from quadmanip.sim.setup import (
     PRESETS,
     SampledRateWarning,
     initial_conditions,
     loop_rate,
     per_joint,
+    robot_for,
     robot_spec,
     team_parameters,
     warn_if_rate_too_slow,
 )
-from quadmanip.sim.team import Team
 
 __all__ = [
     "PRESETS", "SampledRateWarning", "build_team", "check_control_rate", "fastest_loop_rate",
@@ -37,12 +37,16 @@ __all__ = [
 ]
 
 
-@lru_cache(maxsize=16)
-def robot_for(spec: AerialManipulatorSpec) -> AerialManipulator:
-    """One AerialManipulator per spec per process (building one compiles its dynamics)."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return AerialManipulator(spec)
+#: The control laws the numpy oracle implements (tests/oracle/scheme.py).
+REFERENCE_LAWS = ("simplified", "full")
+
+
+def reference_path_obstacle(law: str) -> str | None:
+    """Why the numpy oracle cannot run control law ``law`` (None: it can)."""
+    if law not in REFERENCE_LAWS:
+        return (f"control.law = '{law}' (the reference path implements only "
+                f"{' and '.join(repr(name) for name in REFERENCE_LAWS)})")
+    return None
 
 
 def graph_from(cfg: GraphConfig, positions: np.ndarray) -> Graph:
@@ -111,7 +115,7 @@ def build_team(scenario: Scenario) -> tuple[Team, np.ndarray, np.ndarray, Graph]
     )
     x0 = team.initial_state(q0, qd0)
     if scenario.faults.any_active:  # faults in flight (issue 6); none: the nominal loop
-        from quadmanip.sim.faults import attach_faults
+        from oracle.faults import attach_faults
 
         attach_faults(team, scenario, graph_a, graph_b)
     return team, x0, offsets, graph_a

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from oracle.team import Signals, Team
 from quadmanip.sim.monitor import Monitor
 from quadmanip.sim.result import Event
 from quadmanip.sim.stepping import (
@@ -31,7 +32,6 @@ from quadmanip.sim.stepping import (
     first_bad_time,
     sample_times,
 )
-from quadmanip.sim.team import Signals, Team
 
 
 @dataclass

@@ -13,9 +13,9 @@ from typing import Any
 
 import numpy as np
 
-from quadmanip.control.scheme import DistributedController
+from oracle.plant import Actuation, Actuators, accelerations
+from oracle.scheme import DistributedController
 from quadmanip.model import AerialManipulator
-from quadmanip.sim.plant import Actuation, Actuators, accelerations
 from quadmanip.sim.signals import Signals
 
 __all__ = ["Signals", "Team"]
