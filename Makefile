@@ -23,7 +23,8 @@ run: $(STAMP)
 	$(BIN)/quadmanip run example2 --out results/example2 --overwrite
 
 test: $(TSTAMP)
-	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/ruff check src tests benchmarks examples
+	$(BIN)/ruff format --check src tests benchmarks examples
 	$(BIN)/mypy
 	$(BIN)/lint-imports
 	@$(MAKE) --no-print-directory chromium
@@ -40,8 +41,8 @@ chromium:
 	else echo "make: Debian's package 'chromium' is missing and this is not root; the browser test will be skipped (sudo apt-get install chromium)"; fi
 
 lint: $(TSTAMP)
-	$(BIN)/ruff check src tests benchmarks
-	$(BIN)/ruff format --check src tests benchmarks
+	$(BIN)/ruff check src tests benchmarks examples
+	$(BIN)/ruff format --check src tests benchmarks examples
 	$(BIN)/mypy
 	$(BIN)/lint-imports
 

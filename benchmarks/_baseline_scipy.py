@@ -22,13 +22,21 @@ from quadmanip.sim.setup import robot_for, robot_spec
 
 
 def _rot(phi: float, theta: float, psi: float) -> np.ndarray:
-    cf, sf, ct, st, cp, sp = (math.cos(phi), math.sin(phi), math.cos(theta),
-                              math.sin(theta), math.cos(psi), math.sin(psi))
-    return np.array([
-        [ct * cp - sf * st * sp, -cf * sp, st * cp + sf * ct * sp],
-        [ct * sp + sf * st * cp, cf * cp, st * sp - sf * ct * cp],
-        [-cf * st, sf, cf * ct],
-    ])
+    cf, sf, ct, st, cp, sp = (
+        math.cos(phi),
+        math.sin(phi),
+        math.cos(theta),
+        math.sin(theta),
+        math.cos(psi),
+        math.sin(psi),
+    )
+    return np.array(
+        [
+            [ct * cp - sf * st * sp, -cf * sp, st * cp + sf * ct * sp],
+            [ct * sp + sf * st * cp, cf * cp, st * sp - sf * ct * cp],
+            [-cf * st, sf, cf * ct],
+        ]
+    )
 
 
 def _qmat(phi: float, theta: float) -> np.ndarray:
@@ -85,13 +93,25 @@ def build(scenario: Any) -> tuple[Any, np.ndarray]:
             ref_rate = -lphi * (q[i, 3:6] - euler_d)
             ref_acc = -lphi * (qd[i, 3:6] - rate_d)
             s_phi = qd[i, 3:6] - ref_rate
-            u_tau = (c[3:6, 0:3] @ qd[i, 0:3] + c[3:6, 6:] @ qd[i, 6:] + gv[3:6]
-                     + m[3:6, 3:6] @ ref_acc + c[3:6, 3:6] @ ref_rate - kphi * s_phi)
+            u_tau = (
+                c[3:6, 0:3] @ qd[i, 0:3]
+                + c[3:6, 6:] @ qd[i, 6:]
+                + gv[3:6]
+                + m[3:6, 3:6] @ ref_acc
+                + c[3:6, 3:6] @ ref_rate
+                - kphi * s_phi
+            )
             a_rate = -la * (q[i, 6:8] - alpha_d[i])
             a_acc = -la * qd[i, 6:8]
             coupling = sum(s_alpha[j] for j in set(neighbours[i]))
-            u_a = (c[6:, 0:6] @ qd[i, 0:6] + gv[6:] + m[6:, 6:] @ a_acc + c[6:, 6:] @ a_rate
-                   - k1 * s_alpha[i] + k2 * coupling)
+            u_a = (
+                c[6:, 0:6] @ qd[i, 0:6]
+                + gv[6:]
+                + m[6:, 6:] @ a_acc
+                + c[6:, 6:] @ a_rate
+                - k1 * s_alpha[i]
+                + k2 * coupling
+            )
             rot, qm = _rot(*q[i, 3:6]), _qmat(q[i, 3], q[i, 4])
             wrench = np.concatenate([rot.T @ u_f, np.linalg.solve(qm.T, u_tau)])
             thrusts = mixer_pinv @ wrench
@@ -114,13 +134,25 @@ def build(scenario: Any) -> tuple[Any, np.ndarray]:
     return fun, x0
 
 
-def run(scenario: Any, method: str = "LSODA", rtol: float = 1e-6,
-        atol: float = 1e-8) -> dict[str, Any]:
+def run(
+    scenario: Any, method: str = "LSODA", rtol: float = 1e-6, atol: float = 1e-8
+) -> dict[str, Any]:
     """Integrate the baseline on [0, duration]; its final state, time and evaluations."""
     fun, x0 = build(scenario)
     start = time.perf_counter()
-    sol = si.solve_ivp(fun, (0.0, scenario.duration), x0.ravel(), method=method, rtol=rtol,
-                       atol=atol, max_step=scenario.solver.max_step)
+    sol = si.solve_ivp(
+        fun,
+        (0.0, scenario.duration),
+        x0.ravel(),
+        method=method,
+        rtol=rtol,
+        atol=atol,
+        max_step=scenario.solver.max_step,
+    )
     wall = time.perf_counter() - start
-    return {"wall": wall, "final": sol.y[:, -1].reshape(x0.shape), "nfev": int(sol.nfev),
-            "status": int(sol.status)}
+    return {
+        "wall": wall,
+        "final": sol.y[:, -1].reshape(x0.shape),
+        "nfev": int(sol.nfev),
+        "status": int(sol.status),
+    }

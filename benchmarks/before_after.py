@@ -50,7 +50,10 @@ def _time(src: Path, case: tuple) -> float:
     out = subprocess.run(
         [sys.executable, "-c", SCRIPT.format(), json.dumps(case)],
         env={"PYTHONPATH": str(src), "PATH": "/usr/bin:/bin", "HOME": str(Path.home())},
-        capture_output=True, text=True, check=True, cwd=tempfile.gettempdir(),
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=tempfile.gettempdir(),
     )
     row = json.loads(out.stdout.strip().splitlines()[-1])
     if row["status"] != "completed":
@@ -65,8 +68,20 @@ def main() -> int:
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         base_tree = Path(tmp) / "base"
-        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "-q", "--detach",
-                        str(base_tree), args.base], check=True)
+        subprocess.run(
+            [
+                "git",
+                "-C",
+                str(ROOT),
+                "worktree",
+                "add",
+                "-q",
+                "--detach",
+                str(base_tree),
+                args.base,
+            ],
+            check=True,
+        )
         try:
             trees = {"before": base_tree / "src", "after": ROOT / "src"}
             results: dict[str, dict[str, float]] = {}
@@ -81,8 +96,10 @@ def main() -> int:
                 results[label] = {"before_s": before, "after_s": after, "ratio": after / before}
                 print(f"{label:38s} {before:9.3f} {after:9.3f} {after / before:13.2f}")
         finally:
-            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force",
-                            str(base_tree)], check=False)
+            subprocess.run(
+                ["git", "-C", str(ROOT), "worktree", "remove", "--force", str(base_tree)],
+                check=False,
+            )
     print(json.dumps({"base": args.base, "repeats": args.repeats, "cases": results}))
     return 0
 

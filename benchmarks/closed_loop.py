@@ -74,8 +74,14 @@ def swarm_size(n: int, duration: float) -> dict:
     steps = int(result.steps)
     peak_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return {
-        "n": n, "steps": steps, "status": result.status, "backend": result.extra["backend"],
-        "wall_s": wall, "loop_wall_s": loop_wall, "cpu_s": cpu, "build_s": build,
+        "n": n,
+        "steps": steps,
+        "status": result.status,
+        "backend": result.extra["backend"],
+        "wall_s": wall,
+        "loop_wall_s": loop_wall,
+        "cpu_s": cpu,
+        "build_s": build,
         "agent_steps_per_s": n * steps / loop_wall,
         "agent_steps_per_s_median": n * steps / sorted(r[0] for r in runs)[len(runs) // 2],
         "agent_steps_per_cpu_s": n * steps / max(cpu - build, 1e-9),
@@ -86,7 +92,10 @@ def swarm_size(n: int, duration: float) -> dict:
 
 def _subprocess(args: list[str], timeout: float) -> dict:
     out = subprocess.run(
-        [sys.executable, __file__, *args], capture_output=True, text=True, timeout=timeout,
+        [sys.executable, __file__, *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
         cwd=ROOT,
     )
     if out.returncode != 0:
@@ -107,17 +116,21 @@ def memory_run(n: int, tmp: Path) -> dict:
         "sys.exit(rc)\n"
     )
     start = time.perf_counter()
-    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         cwd=ROOT, timeout=3600)
+    res = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=3600
+    )
     wall = time.perf_counter() - start
     if res.returncode != 0:
         raise RuntimeError(f"memory run failed: {res.stderr.strip()[-2000:]}")
     peak_kb = int(res.stdout.split("PEAK_KB")[1].split()[0])
     summary = json.loads((out_dir / "summary.json").read_text())
     return {
-        "n": n, "wall_s": wall, "peak_rss_mb": peak_kb / 1024.0,
+        "n": n,
+        "wall_s": wall,
+        "peak_rss_mb": peak_kb / 1024.0,
         "agent_steps_per_s_end_to_end": n * 60_000 / wall,
-        "status": summary["status"], "collisions": summary["collisions"],
+        "status": summary["status"],
+        "collisions": summary["collisions"],
         "min_pair_distance": summary["min_pair_distance"],
         "rotor_thrust_min": summary["rotor_thrust_min"],
         "rotor_thrust_max": summary["rotor_thrust_max"],
@@ -153,10 +166,19 @@ def example1(baseline: bool) -> dict:
             res = simulate(sc)
             walls.append(time.perf_counter() - t0)
         err = float(np.abs(_final_state(res) - x_ref).max())
-        rows.append({"rtol": rtol, "atol": atol, "wall_s": min(walls), "error": err,
-                     "steps": res.steps, "rhs": res.rhs_evaluations,
-                     "jacobians": res.extra.get("jacobian_evaluations"),
-                     "status": res.status, "backend": res.extra["backend"]})
+        rows.append(
+            {
+                "rtol": rtol,
+                "atol": atol,
+                "wall_s": min(walls),
+                "error": err,
+                "steps": res.steps,
+                "rhs": res.rhs_evaluations,
+                "jacobians": res.extra.get("jacobian_evaluations"),
+                "status": res.status,
+                "backend": res.extra["backend"],
+            }
+        )
     chosen = next((r for r in rows if r["error"] <= 1e-6), rows[-1])
 
     # a fresh process: import, load, build (libraries from the disk cache) and run
@@ -169,20 +191,29 @@ def example1(baseline: bool) -> dict:
         f"'solver.atol': {chosen['atol']}}}))\n"
         "print(time.perf_counter() - t)\n"
     )
-    fresh = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                           cwd=ROOT, timeout=600)
+    fresh = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=600
+    )
     fresh_wall = float(fresh.stdout.strip().splitlines()[-1])
 
-    out = {"tight_wall_s": tight_wall, "runs": rows, "chosen": chosen,
-           "fresh_process_s": fresh_wall}
+    out = {
+        "tight_wall_s": tight_wall,
+        "runs": rows,
+        "chosen": chosen,
+        "fresh_process_s": fresh_wall,
+    }
     if baseline:
         import _baseline_scipy
 
         base = _baseline_scipy.run(scenario, "LSODA", chosen["rtol"], chosen["atol"])
         out["baseline"] = {
-            "wall_s": base["wall"], "nfev": base["nfev"], "status": base["status"],
+            "wall_s": base["wall"],
+            "nfev": base["nfev"],
+            "status": base["status"],
             "error": float(np.abs(base["final"][:, :16] - x_ref).max()),
-            "method": "LSODA", "rtol": chosen["rtol"], "atol": chosen["atol"],
+            "method": "LSODA",
+            "rtol": chosen["rtol"],
+            "atol": chosen["atol"],
         }
         out["speedup_vs_scipy"] = base["wall"] / chosen["wall_s"]
     return out
@@ -211,8 +242,11 @@ def mujoco_anchor(steps: int = 20000) -> dict:
     for _ in range(steps):
         mujoco.mj_step(model, data)
     loop = (time.perf_counter() - t0) / steps
-    out = {"mj_step_python_loop_us": loop * 1e6, "mj_step_agent_steps_per_s": 1.0 / loop,
-           "mujoco_version": mujoco.__version__}
+    out = {
+        "mj_step_python_loop_us": loop * 1e6,
+        "mj_step_agent_steps_per_s": 1.0 / loop,
+        "mujoco_version": mujoco.__version__,
+    }
     try:
         from mujoco import rollout
 
@@ -252,15 +286,19 @@ def kernel_costs(n: int = 1000) -> dict:
     for _ in range(reps):
         team._control(n, q, qd, w, z, ref, par)
     ctl = (time.process_time() - t0) / reps / n
-    return {"plant_rk4_us": rk4 * 1e6, "control_us": ctl * 1e6,
-            "kernel_agent_steps_per_s": 1.0 / (rk4 + ctl)}
+    return {
+        "plant_rk4_us": rk4 * 1e6,
+        "control_us": ctl * 1e6,
+        "kernel_agent_steps_per_s": 1.0 / (rk4 + ctl),
+    }
 
 
 # ---------------------------------------------------------------- main
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="skip the 60 s memory run and "
-                        "the scipy baseline")
+    parser.add_argument(
+        "--quick", action="store_true", help="skip the 60 s memory run and the scipy baseline"
+    )
     parser.add_argument("--sizes", type=int, nargs="*", default=list(SIZES))
     parser.add_argument("--_size", type=int, help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -300,56 +338,83 @@ def main() -> None:
     report["targets"] = TARGETS
     report["measured"] = checks
     report["met"] = {
-        k: (v <= TARGETS[k] if k in ("example1_end_to_end_s", "cost_ratio_n10000_over_n100",
-                                     "memory_1000_agents_60s_gb") else v >= TARGETS[k])
+        k: (
+            v <= TARGETS[k]
+            if k
+            in ("example1_end_to_end_s", "cost_ratio_n10000_over_n100", "memory_1000_agents_60s_gb")
+            else v >= TARGETS[k]
+        )
         for k, v in checks.items()
     }
 
-    print(f"machine: {report['machine']['cpus']} CPUs, load average at start "
-          f"{report['machine']['load_avg_start'][0]:.2f}, at end "
-          f"{report['machine']['load_avg_end'][0]:.2f}")
+    print(
+        f"machine: {report['machine']['cpus']} CPUs, load average at start "
+        f"{report['machine']['load_avg_start'][0]:.2f}, at end "
+        f"{report['machine']['load_avg_end'][0]:.2f}"
+    )
     print()
     print("swarm (physical robots, 1 kHz sampled control, plant RK4 at 1 ms)")
-    print(f"{'agents':>7} {'steps':>6} {'agent-steps/s':>14} {'(median)':>10} "
-          f"{'per CPU s':>12} {'us/agent-step':>14} {'peak RSS MB':>12}")
+    print(
+        f"{'agents':>7} {'steps':>6} {'agent-steps/s':>14} {'(median)':>10} "
+        f"{'per CPU s':>12} {'us/agent-step':>14} {'peak RSS MB':>12}"
+    )
     for s in sizes:
-        print(f"{s['n']:>7} {s['steps']:>6} {s['agent_steps_per_s']:>14,.0f} "
-              f"{s['agent_steps_per_s_median']:>10,.0f} "
-              f"{s['agent_steps_per_cpu_s']:>12,.0f} {s['us_per_agent_step']:>14.2f} "
-              f"{s['peak_rss_mb']:>12.0f}")
+        print(
+            f"{s['n']:>7} {s['steps']:>6} {s['agent_steps_per_s']:>14,.0f} "
+            f"{s['agent_steps_per_s_median']:>10,.0f} "
+            f"{s['agent_steps_per_cpu_s']:>12,.0f} {s['us_per_agent_step']:>14.2f} "
+            f"{s['peak_rss_mb']:>12.0f}"
+        )
     k = report["kernels"]
-    print(f"compiled kernels alone: control {k['control_us']:.2f} us + plant RK4 "
-          f"{k['plant_rk4_us']:.2f} us per agent-step = "
-          f"{k['kernel_agent_steps_per_s']:,.0f} agent-steps/s (one core)")
+    print(
+        f"compiled kernels alone: control {k['control_us']:.2f} us + plant RK4 "
+        f"{k['plant_rk4_us']:.2f} us per agent-step = "
+        f"{k['kernel_agent_steps_per_s']:,.0f} agent-steps/s (one core)"
+    )
     m = report["mujoco"]
-    print(f"MuJoCo {m['mujoco_version']} mj_step RK4, one agent, plant only: "
-          f"{m['mj_step_agent_steps_per_s']:,.0f} agent-steps/s from a Python loop"
-          + (f", {m['rollout_agent_steps_per_s']:,.0f} in rollout (C loop)"
-             if "rollout_agent_steps_per_s" in m else ""))
+    print(
+        f"MuJoCo {m['mujoco_version']} mj_step RK4, one agent, plant only: "
+        f"{m['mj_step_agent_steps_per_s']:,.0f} agent-steps/s from a Python loop"
+        + (
+            f", {m['rollout_agent_steps_per_s']:,.0f} in rollout (C loop)"
+            if "rollout_agent_steps_per_s" in m
+            else ""
+        )
+    )
     print()
     print(f"Example 1 (60 s): tight run (rtol 1e-11) {e1['tight_wall_s']:.2f} s")
     print(f"{'rtol':>8} {'wall s':>8} {'final err':>10} {'steps':>6} {'rhs':>6} {'jac':>5}")
     for r in e1["runs"]:
-        print(f"{r['rtol']:>8.0e} {r['wall_s']:>8.3f} {r['error']:>10.2e} {r['steps']:>6} "
-              f"{r['rhs']:>6} {r['jacobians']!s:>5}")
-    print(f"fresh process (import + build + run at rtol {e1['chosen']['rtol']:.0e}): "
-          f"{e1['fresh_process_s']:.2f} s")
+        print(
+            f"{r['rtol']:>8.0e} {r['wall_s']:>8.3f} {r['error']:>10.2e} {r['steps']:>6} "
+            f"{r['rhs']:>6} {r['jacobians']!s:>5}"
+        )
+    print(
+        f"fresh process (import + build + run at rtol {e1['chosen']['rtol']:.0e}): "
+        f"{e1['fresh_process_s']:.2f} s"
+    )
     if "baseline" in e1:
         b = e1["baseline"]
-        print(f"plain scipy baseline (LSODA, rtol {b['rtol']:.0e}): {b['wall_s']:.2f} s, "
-              f"{b['nfev']} evaluations, final err {b['error']:.2e}; speedup "
-              f"{e1['speedup_vs_scipy']:.1f}x")
+        print(
+            f"plain scipy baseline (LSODA, rtol {b['rtol']:.0e}): {b['wall_s']:.2f} s, "
+            f"{b['nfev']} evaluations, final err {b['error']:.2e}; speedup "
+            f"{e1['speedup_vs_scipy']:.1f}x"
+        )
     if "memory" in report:
         mm = report["memory"]
-        print(f"quadmanip run swarm --agents 1000 (60 s): {mm['wall_s']:.0f} s wall "
-              f"({mm['agent_steps_per_s_end_to_end']:,.0f} agent-steps/s end to end), peak RSS "
-              f"{mm['peak_rss_mb']:.0f} MB, {mm['status']}, {mm['collisions']} collisions, "
-              f"min distance {mm['min_pair_distance']:.3f} m, thrusts "
-              f"[{mm['rotor_thrust_min']:.2f}, {mm['rotor_thrust_max']:.2f}] N")
+        print(
+            f"quadmanip run swarm --agents 1000 (60 s): {mm['wall_s']:.0f} s wall "
+            f"({mm['agent_steps_per_s_end_to_end']:,.0f} agent-steps/s end to end), peak RSS "
+            f"{mm['peak_rss_mb']:.0f} MB, {mm['status']}, {mm['collisions']} collisions, "
+            f"min distance {mm['min_pair_distance']:.3f} m, thrusts "
+            f"[{mm['rotor_thrust_min']:.2f}, {mm['rotor_thrust_max']:.2f}] N"
+        )
     print()
     for key, value in checks.items():
-        print(f"target {key:32s} {TARGETS[key]:>12,.6g}  measured {value:>12,.6g}  "
-              f"{'met' if report['met'][key] else 'MISSED'}")
+        print(
+            f"target {key:32s} {TARGETS[key]:>12,.6g}  measured {value:>12,.6g}  "
+            f"{'met' if report['met'][key] else 'MISSED'}"
+        )
     print(json.dumps(report, default=float))
 
 

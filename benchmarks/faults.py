@@ -34,8 +34,11 @@ SWARM_FAULTS = {
     "faults.drop_probability": 0.2,
     "faults.wind.velocity": [3.0, 0.0, 0.0],
 }
-TARGETS = {"example1_delay_ratio": 2.0, "example2_noise_ratio": 2.0,
-           "swarm_faults_throughput_fraction": 0.5}
+TARGETS = {
+    "example1_delay_ratio": 2.0,
+    "example2_noise_ratio": 2.0,
+    "swarm_faults_throughput_fraction": 0.5,
+}
 
 
 def _scenario(name: str, overrides: dict, agents: int | None = None):
@@ -64,9 +67,15 @@ def timed(name: str, overrides: dict, agents: int | None = None) -> dict:
         wall, result = _run(name, overrides, agents)
         walls.append(wall)
     assert result is not None
-    return {"wall_s": statistics.median(walls), "walls": walls, "status": result.status,
-            "backend": result.extra.get("backend"), "steps": result.steps,
-            "rhs": result.rhs_evaluations, "n": result.n_agents}
+    return {
+        "wall_s": statistics.median(walls),
+        "walls": walls,
+        "status": result.status,
+        "backend": result.extra.get("backend"),
+        "steps": result.steps,
+        "rhs": result.rhs_evaluations,
+        "n": result.n_agents,
+    }
 
 
 def main() -> None:
@@ -80,7 +89,8 @@ def main() -> None:
     rows["example1_delay"] = timed("example1", {"duration": d1, "faults.message_delay": 0.05})
     rows["example2"] = timed("example2-smooth", {"duration": d2})
     rows["example2_noise"] = timed(
-        "example2-smooth", {"duration": d2, "faults.sensing.position_noise": 0.01})
+        "example2-smooth", {"duration": d2, "faults.sensing.position_noise": 0.01}
+    )
     rows["swarm"] = timed("swarm", {"duration": ds}, agents=SWARM_AGENTS)
     rows["swarm_faults"] = timed("swarm", {"duration": ds, **SWARM_FAULTS}, agents=SWARM_AGENTS)
     for key in ("swarm", "swarm_faults"):
@@ -88,38 +98,57 @@ def main() -> None:
         r["agent_steps_per_s"] = r["n"] * r["steps"] / r["wall_s"]
     load1 = os.getloadavg()[0]
 
-    print(f"machine: {os.cpu_count()} CPUs, load average at start {load0:.2f}, "
-          f"at end {load1:.2f}")
-    print(f"{'run':<18} {'backend':<8} {'status':<10} {'steps':>7} {'rhs':>8} "
-          f"{'median s':>9}  runs (s)")
+    print(f"machine: {os.cpu_count()} CPUs, load average at start {load0:.2f}, at end {load1:.2f}")
+    print(
+        f"{'run':<18} {'backend':<8} {'status':<10} {'steps':>7} {'rhs':>8} "
+        f"{'median s':>9}  runs (s)"
+    )
     for key, r in rows.items():
         runs = ", ".join(f"{w:.2f}" for w in r["walls"])
-        print(f"{key:<18} {r['backend']:<8} {r['status']:<10} {r['steps']:>7} {r['rhs']:>8} "
-              f"{r['wall_s']:>9.3f}  {runs}")
+        print(
+            f"{key:<18} {r['backend']:<8} {r['status']:<10} {r['steps']:>7} {r['rhs']:>8} "
+            f"{r['wall_s']:>9.3f}  {runs}"
+        )
     for key in ("swarm", "swarm_faults"):
-        print(f"{key:<18} {rows[key]['agent_steps_per_s']:,.0f} agent-steps/s "
-              f"({SWARM_AGENTS} agents, {ds:g} s)")
+        print(
+            f"{key:<18} {rows[key]['agent_steps_per_s']:,.0f} agent-steps/s "
+            f"({SWARM_AGENTS} agents, {ds:g} s)"
+        )
     measured = {
         "example1_delay_ratio": rows["example1_delay"]["wall_s"] / rows["example1"]["wall_s"],
         "example2_noise_ratio": rows["example2_noise"]["wall_s"] / rows["example2"]["wall_s"],
-        "swarm_faults_throughput_fraction": (rows["swarm_faults"]["agent_steps_per_s"]
-                                             / rows["swarm"]["agent_steps_per_s"]),
+        "swarm_faults_throughput_fraction": (
+            rows["swarm_faults"]["agent_steps_per_s"] / rows["swarm"]["agent_steps_per_s"]
+        ),
     }
     met = {
         "example1_delay_ratio": measured["example1_delay_ratio"] <= TARGETS["example1_delay_ratio"],
         "example2_noise_ratio": measured["example2_noise_ratio"] <= TARGETS["example2_noise_ratio"],
-        "swarm_faults_throughput_fraction": (measured["swarm_faults_throughput_fraction"]
-                                             >= TARGETS["swarm_faults_throughput_fraction"]),
+        "swarm_faults_throughput_fraction": (
+            measured["swarm_faults_throughput_fraction"]
+            >= TARGETS["swarm_faults_throughput_fraction"]
+        ),
     }
     print()
     for key, value in measured.items():
         bound = "<=" if key.endswith("ratio") else ">="
-        print(f"target {key:<34} {bound} {TARGETS[key]:<4g} measured {value:8.3f}  "
-              f"{'met' if met[key] else 'NOT met'}")
-    print(json.dumps({"measured": measured, "met": met, "quick": args.quick,
-                      "load_average": [load0, load1],
-                      "runs": {k: {kk: v for kk, v in r.items() if kk != "walls"}
-                               for k, r in rows.items()}}))
+        print(
+            f"target {key:<34} {bound} {TARGETS[key]:<4g} measured {value:8.3f}  "
+            f"{'met' if met[key] else 'NOT met'}"
+        )
+    print(
+        json.dumps(
+            {
+                "measured": measured,
+                "met": met,
+                "quick": args.quick,
+                "load_average": [load0, load1],
+                "runs": {
+                    k: {kk: v for kk, v in r.items() if kk != "walls"} for k, r in rows.items()
+                },
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

@@ -20,14 +20,20 @@ class DampedPotential(ArtificialPotential):
 
     reads_velocity = True  # pairs.dv = v_i − v_j is given
 
-    def __init__(self, detection_radius: float, safe_distance: float, gain: float = 5.0,
-                 reach: float | None = None) -> None:
+    def __init__(
+        self,
+        detection_radius: float,
+        safe_distance: float,
+        gain: float = 5.0,
+        reach: float | None = None,
+    ) -> None:
         super().__init__(detection_radius, safe_distance)  # R, r checked; radius = R
         reach = detection_radius if reach is None else reach
         for name, value in (("gain", gain), ("reach", reach)):
             if isinstance(value, bool) or not isinstance(value, (int, float)) or value <= 0:
                 raise QuadmanipInputError(
-                    f"avoidance.options.{name}: must be a number > 0, got {value!r}")
+                    f"avoidance.options.{name}: must be a number > 0, got {value!r}"
+                )
         self.gain, self.reach = float(gain), float(reach)
         self.radius = max(self.radius, self.reach)  # sense every agent either term needs
 

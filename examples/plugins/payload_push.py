@@ -23,7 +23,8 @@ class PayloadPush(BodyForce):
         if self.push.shape != (3,) or not (start >= 0.0 and duration > 0.0):
             raise QuadmanipInputError(
                 "faults.disturbance.options: give force = [fx, fy, fz] (N), start >= 0 and "
-                f"duration > 0 (s), got {force!r}, {start!r}, {duration!r}")
+                f"duration > 0 (s), got {force!r}, {start!r}, {duration!r}"
+            )
         self.start, self.end = float(start), float(start) + float(duration)
 
     def breakpoints(self) -> list[float]:
@@ -33,7 +34,8 @@ class PayloadPush(BodyForce):
         if "component" not in bodies.names:
             raise QuadmanipInputError(
                 "faults.disturbance.kind: 'payload-push' pushes the grasped component; set "
-                "robot.component = true")
+                "robot.component = true"
+            )
         out = np.zeros((bodies.n, bodies.nb, 3))
         if self.start <= t < self.end:
             out[:, bodies.index("component")] = self.push

@@ -24,10 +24,12 @@ class PDGravity(BaseLaw):
     """Gravity compensation + PD on attitude and joints; the formation force as heard."""
 
     parameters = {
-        "k_att": Parameter(size=3, default=(200.0, 200.0, 200.0),
-                           doc="attitude stiffness K_att, N·m/rad"),
-        "d_att": Parameter(size=3, default=(30.0, 30.0, 30.0),
-                           doc="attitude damping D_att, N·m·s/rad"),
+        "k_att": Parameter(
+            size=3, default=(200.0, 200.0, 200.0), doc="attitude stiffness K_att, N·m/rad"
+        ),
+        "d_att": Parameter(
+            size=3, default=(30.0, 30.0, 30.0), doc="attitude damping D_att, N·m·s/rad"
+        ),
     }
 
     def build(self, me: AgentSymbols) -> LawOutput:
@@ -38,6 +40,10 @@ class PDGravity(BaseLaw):
         euler_d = desired_attitude(u_f, q[5])
         u_tau = grav[3:6] + g["k_att"] * (euler_d - q[3:6]) - g["d_att"] * qd[3:6]
         stiffness = g["k_alpha1"] * g["lambda_alpha"]
-        u_alpha = (grav[6:k] + stiffness * (me.alpha_d - q[6:k])
-                   + g["k_alpha1"] * (me.alpha_d_rate - qd[6:k]) + w[3:])
+        u_alpha = (
+            grav[6:k]
+            + stiffness * (me.alpha_d - q[6:k])
+            + g["k_alpha1"] * (me.alpha_d_rate - qd[6:k])
+            + w[3:]
+        )
         return LawOutput(u=ca.vertcat(u_f, u_tau, u_alpha), euler_desired=euler_d)

@@ -22,8 +22,14 @@ from quadmanip.registry import names
 BACKENDS = ("auto", "compiled", "casadi-vm")
 ALIASES = {"fast": "compiled"}
 
-__all__ = ["ALIASES", "BACKENDS", "backend_obstacle", "fast_path_obstacle", "laws",
-           "resolve_backend"]
+__all__ = [
+    "ALIASES",
+    "BACKENDS",
+    "backend_obstacle",
+    "fast_path_obstacle",
+    "laws",
+    "resolve_backend",
+]
 
 REFERENCE_REFUSED = (
     "'reference' is gone: the numpy path is now a test oracle (tests/oracle/); "
@@ -43,8 +49,10 @@ def backend_obstacle(backend: str) -> str | None:
         from quadmanip.model.compiled import find_compiler
 
         if find_compiler() is None:
-            return (f"'{name}' cannot run this scenario: no C compiler (or "
-                    "QUADMANIP_NO_COMPILE is set); use 'casadi-vm' or 'auto'")
+            return (
+                f"'{name}' cannot run this scenario: no C compiler (or "
+                "QUADMANIP_NO_COMPILE is set); use 'casadi-vm' or 'auto'"
+            )
     return None
 
 
@@ -63,6 +71,7 @@ def fast_path_obstacle(law: str, backend: str = "auto") -> str | None:
     """Why the closed loop cannot run a team under control law ``law`` on ``backend``
     (None: it can): a law nobody registered, or the backend's own obstacle."""
     if law not in names("law"):
-        return (f"control.law = '{law}' is not a registered law "
-                f"(registered: {', '.join(names('law'))})")
+        return (
+            f"control.law = '{law}' is not a registered law (registered: {', '.join(names('law'))})"
+        )
     return backend_obstacle(backend)

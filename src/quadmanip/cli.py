@@ -40,8 +40,9 @@ def _parse_overrides(items: list[str]) -> dict[str, Any]:
                 f"--set {item!r}: expected FIELD=VALUE, e.g. --set graph.weight=0.5"
             )
         try:
-            out[key.strip()] = toml_loads(f"v = {value.strip()}", f"--set {key.strip()}",
-                                          lines=False)["v"]  # refuses too-deep nesting
+            out[key.strip()] = toml_loads(
+                f"v = {value.strip()}", f"--set {key.strip()}", lines=False
+            )["v"]  # refuses too-deep nesting
         except tomllib.TOMLDecodeError:
             out[key.strip()] = value.strip()  # a bare word is a string
     return out
@@ -66,8 +67,11 @@ def _load(args: argparse.Namespace) -> Any:
         for path in plugins:  # first, so their names are valid choices (and errors name them)
             load_plugin(path, field="--plugin")
     return load_scenario(
-        args.scenario, overrides=overrides or None, strict=args.strict,
-        agents=getattr(args, "agents", None), plugins=plugins,
+        args.scenario,
+        overrides=overrides or None,
+        strict=args.strict,
+        agents=getattr(args, "agents", None),
+        plugins=plugins,
     )
 
 
@@ -190,7 +194,8 @@ def _event_lines(result: Any) -> list[str]:
     return [
         f"event: {e.kind} {_agents_text(tuple(e.agents))}at t = {e.time:.4g} s: "
         f"{_event_detail(result, e)}"
-        for e in result.events if e.kind != "error"
+        for e in result.events
+        if e.kind != "error"
     ]
 
 
@@ -239,8 +244,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     figures = scenario.output.figures and not args.no_figures
     if figures and result.n_agents > FIGURES_MAX_AGENTS:
         figures = False
-        notes.insert(0, f"figures: skipped for {result.n_agents} agents (more than "
-                        f"{FIGURES_MAX_AGENTS}); the data is in {out / TRAJECTORIES_NAME}")
+        notes.insert(
+            0,
+            f"figures: skipped for {result.n_agents} agents (more than "
+            f"{FIGURES_MAX_AGENTS}); the data is in {out / TRAJECTORIES_NAME}",
+        )
     with _DeferSignals() as deferred:  # a second Ctrl-C must not cut the writing short
         files = write_run(result, out, overwrite=True, figures=figures)
     if deferred.received is not None and result.status != "interrupted":
@@ -317,11 +325,16 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument(
             "--strict", action="store_true", help="treat physically impossible parameters as errors"
         )
-        p.add_argument("--agents", type=int, metavar="N",
-                       help="team size of a generated scenario (swarm)")
-        p.add_argument("--plugin", action="append", metavar="FILE",
-                       help="a Python file that registers parts (a topology, …), loaded "
-                       "before the scenario; repeatable (docs/extending.md)")
+        p.add_argument(
+            "--agents", type=int, metavar="N", help="team size of a generated scenario (swarm)"
+        )
+        p.add_argument(
+            "--plugin",
+            action="append",
+            metavar="FILE",
+            help="a Python file that registers parts (a topology, …), loaded "
+            "before the scenario; repeatable (docs/extending.md)",
+        )
 
     run = sub.add_parser("run", help="simulate a scenario and write its results")
     scenario_args(run)
@@ -330,10 +343,18 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--duration", type=float, help="override the scenario's duration (s)")
     run.add_argument("--no-figures", action="store_true", help="skip figures/")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
-    run.add_argument("--log-every", type=float, metavar="DT",
-                     help="log one sample every DT seconds (output.sample_dt)")
-    run.add_argument("--animate", choices=["mp4", "gif", "html"], metavar="FORMAT",
-                     help="also write OUT/animation.FORMAT (mp4, gif or html)")
+    run.add_argument(
+        "--log-every",
+        type=float,
+        metavar="DT",
+        help="log one sample every DT seconds (output.sample_dt)",
+    )
+    run.add_argument(
+        "--animate",
+        choices=["mp4", "gif", "html"],
+        metavar="FORMAT",
+        help="also write OUT/animation.FORMAT (mp4, gif or html)",
+    )
     run.set_defaults(func=cmd_run)
 
     lst = sub.add_parser("scenarios", help="list the built-in scenarios")
@@ -344,8 +365,10 @@ def build_parser() -> argparse.ArgumentParser:
     chk.set_defaults(func=cmd_check)
 
     from quadmanip.sweep.commands import add_sweep_commands
+
     add_sweep_commands(sub)
     from quadmanip.analysis.commands import add_animate_command
+
     add_animate_command(sub)
     return parser
 

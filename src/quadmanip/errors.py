@@ -28,11 +28,14 @@ class TheoremConditionWarning(UserWarning):
 # overrides. Line breaks keep the escapes Python uses for them (\n, \r, …).
 _NAMED = {"\t": "\\t", "\n": "\\n", "\r": "\\r", "\v": "\\v", "\f": "\\f"}
 _ESCAPES = {
-    code: _NAMED.get(chr(code), f"\\x{code:02x}")
-    for code in (*range(0x20), *range(0x7F, 0xA0))
+    code: _NAMED.get(chr(code), f"\\x{code:02x}") for code in (*range(0x20), *range(0x7F, 0xA0))
 }
-_ESCAPES.update({code: f"\\u{code:04x}" for code in (
-    0x2028, 0x2029, *range(0x202A, 0x202F), *range(0x2066, 0x206A))})
+_ESCAPES.update(
+    {
+        code: f"\\u{code:04x}"
+        for code in (0x2028, 0x2029, *range(0x202A, 0x202F), *range(0x2066, 0x206A))
+    }
+)
 
 
 def one_line(text: str) -> str:

@@ -164,8 +164,7 @@ def load_plugin(path: str | Path, field: str = "plugins") -> str:
         line = _line_in(exc, resolved)
         where = f"{shown}:{line}" if line else shown
         raise PluginError(
-            f"{field}: plugin {where} failed to load: {type(exc).__name__}: "
-            f"{one_line(str(exc))}"
+            f"{field}: plugin {where} failed to load: {type(exc).__name__}: {one_line(str(exc))}"
         ) from None
     return module_name
 

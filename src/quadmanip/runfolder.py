@@ -73,7 +73,8 @@ def write_run(
         warnings.warn(
             f"figures: skipped for {result.n_agents} agents (more than {FIGURES_MAX_AGENTS}: "
             "the paper's figures plot every agent and every pair); the data is in "
-            f"{TRAJECTORIES_NAME}", stacklevel=2,
+            f"{TRAJECTORIES_NAME}",
+            stacklevel=2,
         )
         figures = False
     if figures:

@@ -23,8 +23,9 @@ def _pair(name: str, overrides: dict, **kwargs):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         for backend in ("compiled", "casadi-vm"):
-            runs[backend] = simulate(load_scenario(
-                name, overrides={**overrides, "solver.backend": backend}, **kwargs))
+            runs[backend] = simulate(
+                load_scenario(name, overrides={**overrides, "solver.backend": backend}, **kwargs)
+            )
     return runs["compiled"], runs["casadi-vm"]
 
 
@@ -34,10 +35,13 @@ def test_sampled_swarm_on_the_vm_equals_the_compiled_run() -> None:
     assert summarize(vm)["backend"] == "casadi-vm"
     assert compiled.steps == vm.steps == 300
     np.testing.assert_array_equal(compiled.time, vm.time)
-    for a, b in [(compiled.q, vm.q), (compiled.qd, vm.qd),
-                 (compiled.rotor_thrusts, vm.rotor_thrusts),
-                 (compiled.joint_torques, vm.joint_torques),
-                 (compiled.euler_desired, vm.euler_desired)]:
+    for a, b in [
+        (compiled.q, vm.q),
+        (compiled.qd, vm.qd),
+        (compiled.rotor_thrusts, vm.rotor_thrusts),
+        (compiled.joint_torques, vm.joint_torques),
+        (compiled.euler_desired, vm.euler_desired),
+    ]:
         assert np.abs(a - b).max() <= 1e-12 * max(1.0, np.abs(a).max())
 
 
@@ -52,8 +56,11 @@ def test_short_example1_on_the_vm_equals_the_compiled_run(law: str) -> None:
 
 
 def test_faults_run_on_the_vm() -> None:
-    over = {"duration": 0.2, "faults.wind.velocity": [2.0, 0.0, 0.0],
-            "faults.sensing.position_noise": 0.01}
+    over = {
+        "duration": 0.2,
+        "faults.wind.velocity": [2.0, 0.0, 0.0],
+        "faults.sensing.position_noise": 0.01,
+    }
     compiled, vm = _pair("swarm", over, agents=4)
     assert vm.extra["backend"] == "casadi-vm" and vm.status == "completed"
     assert np.abs(compiled.q - vm.q).max() <= 1e-10
@@ -69,6 +76,5 @@ def test_auto_without_a_compiler_runs_the_vm(monkeypatch) -> None:
         assert simulate(scenario).extra["backend"] == "casadi-vm"
         controller = controller_for(scenario)
         start = initial_state_for(scenario)
-        command = controller(0.0, start.q, start.qd,
-                             controller.initial_memory(start.q, start.qd))
+        command = controller(0.0, start.q, start.qd, controller.initial_memory(start.q, start.qd))
     assert np.isfinite(command.thrusts).all() and command.thrusts.shape == (3, 4)

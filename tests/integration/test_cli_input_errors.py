@@ -38,23 +38,29 @@ CASES = {
     "start within r": (GOOD.replace("[5.0, 0.0, 5.0]", "[0.5, 0.0, 5.0]"), "agents"),
     "control rate": (GOOD + "[control]\nrate = -5.0\n", "control.rate"),
     "fault on a ghost agent": (
-        GOOD + "[faults]\nagent_failure = [{agent = 7, time = 1.0}]\n", "faults.agent_failure"
+        GOOD + "[faults]\nagent_failure = [{agent = 7, time = 1.0}]\n",
+        "faults.agent_failure",
     ),
     "fault on a missing edge": (
         GOOD.replace("[avoidance]", '[graph]\ntopology = "path"\n[avoidance]')
-        + "[faults]\nedge_loss = [{edge = [0, 0]}]\n", "faults.edge_loss",
+        + "[faults]\nedge_loss = [{edge = [0, 0]}]\n",
+        "faults.edge_loss",
     ),
     # issue 10: what run used to refuse only after check had passed it, and worse
     "deep nesting": (GOOD + "x = " + "[" * 400 + "]" * 400 + "\n", "nested more than"),
     "deep tables": (GOOD + "[" + ".".join(["t"] * 400) + "]\n", "nested more than"),
     "absurd weight": (GOOD + "[graph]\nweight = 1e308\n", "graph.weight"),
-    "absurd radius": (GOOD.replace("detection_radius = 3.0", "detection_radius = 1e308"),
-                      "avoidance.detection_radius"),
+    "absurd radius": (
+        GOOD.replace("detection_radius = 3.0", "detection_radius = 1e308"),
+        "avoidance.detection_radius",
+    ),
     "absurd duration": (GOOD.replace("duration = 1.0", "duration = 1e308"), "duration"),
     "absurd tolerance": (GOOD + "[solver]\nrtol = 1e308\n", "solver.rtol"),
     "tiny sample_dt": (GOOD + "[output]\nsample_dt = 1e-300\n", "output.sample_dt"),
-    "log beyond memory": (GOOD.replace("duration = 1.0", "duration = 1e6")
-                          + "[output]\nsample_dt = 1e-6\n", "available"),
+    "log beyond memory": (
+        GOOD.replace("duration = 1.0", "duration = 1e6") + "[output]\nsample_dt = 1e-6\n",
+        "available",
+    ),
     "inverted fault limits": (
         GOOD + "[faults.actuators]\nthrust_min = 5.0\nthrust_max = 1.0\n",
         "faults.actuators.thrust_min",
@@ -93,8 +99,13 @@ def test_a_team_too_large_for_memory_is_refused_up_front(tmp_path, capsys, comma
 
 
 def _cli(*argv: str, cwd: Path) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "quadmanip.cli", *argv],
-                          capture_output=True, text=True, timeout=120, cwd=cwd)
+    return subprocess.run(
+        [sys.executable, "-m", "quadmanip.cli", *argv],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=cwd,
+    )
 
 
 def test_paper_inertia_warns_and_strict_refuses(tmp_path) -> None:
@@ -133,8 +144,7 @@ def _error_lines(capsys) -> list[str]:
     return [line for line in err if line.startswith("quadmanip: error:")]
 
 
-def test_run_out_under_a_file_is_refused_before_simulating(tmp_path, capsys,
-                                                           no_simulation) -> None:
+def test_run_out_under_a_file_is_refused_before_simulating(tmp_path, capsys, no_simulation) -> None:
     scenario = tmp_path / "scenario.toml"
     scenario.write_text(GOOD)
     blocker = tmp_path / "results"
@@ -147,10 +157,10 @@ def test_run_out_under_a_file_is_refused_before_simulating(tmp_path, capsys,
     assert sorted(p.name for p in tmp_path.iterdir()) == ["results", "scenario.toml"]
 
 
-@pytest.mark.parametrize("earlier", ["figures/fig04_trajectory.png", "trajectories.nc",
-                                     "summary.json", "animation.gif"])
-def test_run_refuses_a_folder_with_earlier_output(tmp_path, capsys, no_simulation,
-                                                  earlier) -> None:
+@pytest.mark.parametrize(
+    "earlier", ["figures/fig04_trajectory.png", "trajectories.nc", "summary.json", "animation.gif"]
+)
+def test_run_refuses_a_folder_with_earlier_output(tmp_path, capsys, no_simulation, earlier) -> None:
     scenario = tmp_path / "scenario.toml"
     scenario.write_text(GOOD)
     out = tmp_path / "out"
@@ -170,8 +180,10 @@ def test_animate_checks_its_output_before_rendering(tmp_path, capsys) -> None:
     (run / "trajectories.nc").write_bytes(b"")  # unreadable: rendering would fail on it
     blocker = tmp_path / "notes.txt"
     blocker.write_text("mine")
-    for out, match in ((blocker / "a.mp4", "notes.txt is a file, so no folder"),
-                       (tmp_path / "dir.mp4", "is a folder; give --out a file name")):
+    for out, match in (
+        (blocker / "a.mp4", "notes.txt is a file, so no folder"),
+        (tmp_path / "dir.mp4", "is a folder; give --out a file name"),
+    ):
         if out.name == "dir.mp4":
             out.mkdir()
         assert main(["animate", str(run), "--out", str(out), "--quiet"]) == 2

@@ -38,8 +38,18 @@ def test_a_flip_names_the_agent_the_time_and_the_tilt(tmp_path, capsys) -> None:
 
 
 def test_a_completed_run_prints_no_event(tmp_path, capsys) -> None:
-    rc = main(["run", "example1", "--duration", "0.5", "--out", str(tmp_path / "ok"),
-               "--quiet", "--no-figures"])
+    rc = main(
+        [
+            "run",
+            "example1",
+            "--duration",
+            "0.5",
+            "--out",
+            str(tmp_path / "ok"),
+            "--quiet",
+            "--no-figures",
+        ]
+    )
     assert rc == 0
     assert "event:" not in capsys.readouterr().out
 
@@ -47,8 +57,21 @@ def test_a_completed_run_prints_no_event(tmp_path, capsys) -> None:
 def test_figures_skipped_for_a_large_team_are_said_once(tmp_path, capsys) -> None:
     n = FIGURES_MAX_AGENTS + 1
     out = tmp_path / "big"
-    rc = main(["run", "swarm", "--agents", str(n), "--duration", "0.2",
-               "--set", "output.figures=true", "--out", str(out), "--quiet"])
+    rc = main(
+        [
+            "run",
+            "swarm",
+            "--agents",
+            str(n),
+            "--duration",
+            "0.2",
+            "--set",
+            "output.figures=true",
+            "--out",
+            str(out),
+            "--quiet",
+        ]
+    )
     assert rc == 0
     captured = capsys.readouterr()
     lines = [line for line in captured.out.splitlines() if line.startswith("figures")]
@@ -61,8 +84,18 @@ def test_figures_skipped_for_a_large_team_are_said_once(tmp_path, capsys) -> Non
 
 
 def test_no_word_on_figures_when_asked_for_none(tmp_path, capsys) -> None:
-    rc = main(["run", "example1", "--duration", "0.5", "--out", str(tmp_path / "nofig"),
-               "--quiet", "--no-figures"])
+    rc = main(
+        [
+            "run",
+            "example1",
+            "--duration",
+            "0.5",
+            "--out",
+            str(tmp_path / "nofig"),
+            "--quiet",
+            "--no-figures",
+        ]
+    )
     assert rc == 0
     stdout = capsys.readouterr().out
     assert not any(line.startswith("figures") for line in stdout.splitlines())
@@ -84,8 +117,16 @@ def test_a_kernel_compile_is_announced_once_above_the_bar(tmp_path, capsys, monk
 
     monkeypatch.setattr(quadmanip.sim, "simulate", simulate_with_a_compile)
     line = f"quadmanip: compiling kernels for robot 'probe' (once, cached in {cache})"
-    argv = ["run", "example1", "--duration", "0.5", "--no-figures", "--overwrite",
-            "--out", str(tmp_path / "run")]
+    argv = [
+        "run",
+        "example1",
+        "--duration",
+        "0.5",
+        "--no-figures",
+        "--overwrite",
+        "--out",
+        str(tmp_path / "run"),
+    ]
     assert main(argv) == 0
     err = capsys.readouterr().err
     frames = [f.strip() for f in re.split(r"[\r\n]", err) if f.strip()]
@@ -102,8 +143,19 @@ def test_the_fast_paths_first_compile_names_the_robot(tmp_path, capsys, monkeypa
     """End to end: a new cache folder makes the sampled loop's kernels compile (~2 s)."""
     cache = tmp_path / "cache"
     monkeypatch.setenv("QUADMANIP_CACHE", str(cache))
-    argv = ["run", "example2-smooth", "--set", "control.rate=2000.0", "--duration", "0.1",
-            "--no-figures", "--quiet", "--overwrite", "--out", str(tmp_path / "run")]
+    argv = [
+        "run",
+        "example2-smooth",
+        "--set",
+        "control.rate=2000.0",
+        "--duration",
+        "0.1",
+        "--no-figures",
+        "--quiet",
+        "--overwrite",
+        "--out",
+        str(tmp_path / "run"),
+    ]
     assert main(argv) == 0
     assert list(cache.glob("cl_samp_*.so"))
     err = capsys.readouterr().err

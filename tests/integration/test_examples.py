@@ -133,10 +133,22 @@ def test_cli_run_writes_summary_trajectories_and_figures(tmp_path, capsys) -> No
     assert rc == 0
     summary = json.loads((out / "summary.json").read_text())
     for key in [
-        "status", "sim_time", "wall_time", "steps", "min_pair_distance", "safe_distance",
-        "detection_radius", "collisions", "formation_error_final", "formation_time",
-        "max_tilt_deg", "rotor_thrust_min", "rotor_thrust_max", "saturated_fraction",
-        "joint_error_final", "joint_time",
+        "status",
+        "sim_time",
+        "wall_time",
+        "steps",
+        "min_pair_distance",
+        "safe_distance",
+        "detection_radius",
+        "collisions",
+        "formation_error_final",
+        "formation_time",
+        "max_tilt_deg",
+        "rotor_thrust_min",
+        "rotor_thrust_max",
+        "saturated_fraction",
+        "joint_error_final",
+        "joint_time",
     ]:
         assert key in summary
     assert summary["sim_time"] == pytest.approx(1.0)

@@ -108,8 +108,7 @@ def test_short_example1_run_matches_the_reference() -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         fast = simulate(load_scenario("example1", overrides={**TIGHT, "duration": 0.4}))
-        ref = simulate_reference(load_scenario(
-            "example1", overrides={**TIGHT, "duration": 0.4}))
+        ref = simulate_reference(load_scenario("example1", overrides={**TIGHT, "duration": 0.4}))
     assert fast.extra["backend"] == "compiled" and ref.extra["backend"] == "reference"
     assert fast.status == ref.status == "completed"
     np.testing.assert_array_equal(fast.time, ref.time)
@@ -128,16 +127,23 @@ def test_sampled_run_matches_the_reference() -> None:
     assert fast.extra["backend"] == "compiled" and ref.extra["backend"] == "reference"
     assert fast.steps == ref.steps == 300 and fast.rhs_evaluations == ref.rhs_evaluations
     np.testing.assert_array_equal(fast.time, ref.time)
-    for a, b in [(fast.q, ref.q), (fast.qd, ref.qd), (fast.rotor_thrusts, ref.rotor_thrusts),
-                 (fast.euler_desired, ref.euler_desired)]:
+    for a, b in [
+        (fast.q, ref.q),
+        (fast.qd, ref.qd),
+        (fast.rotor_thrusts, ref.rotor_thrusts),
+        (fast.euler_desired, ref.euler_desired),
+    ]:
         assert np.abs(a - b).max() <= 1e-12 * max(1.0, np.abs(b).max())
     np.testing.assert_array_equal(fast.saturated, ref.saturated)
-    assert fast.extra["min_step_distance"] == pytest.approx(ref.extra["min_step_distance"],
-                                                            rel=1e-12)
+    assert fast.extra["min_step_distance"] == pytest.approx(
+        ref.extra["min_step_distance"], rel=1e-12
+    )
 
 
-@pytest.mark.parametrize("topology,k", [("ring", None), ("path", None), ("star", None),
-                                        ("k_nearest", 3), ("complete", None)])
+@pytest.mark.parametrize(
+    "topology,k",
+    [("ring", None), ("path", None), ("star", None), ("k_nearest", 3), ("complete", None)],
+)
 def test_sparse_graphs_equal_the_dense_ones(topology: str, k: int | None) -> None:
     positions = np.random.default_rng(4).uniform(-5, 5, (9, 3))
     cfg = GraphConfig(topology=topology, weight=0.7, k=k)
@@ -152,8 +158,10 @@ def test_backend_choice(monkeypatch) -> None:
         # every registered law is compiled (issue 11): the full law runs fast too
         full = load_scenario("example1", overrides={"duration": 0.05, "control.law": "full"})
         assert simulate(full).extra["backend"] == "compiled"
-        vm = load_scenario("example1", overrides={
-            "duration": 0.05, "control.law": "full", "solver.backend": "casadi-vm"})
+        vm = load_scenario(
+            "example1",
+            overrides={"duration": 0.05, "control.law": "full", "solver.backend": "casadi-vm"},
+        )
         assert simulate(vm).extra["backend"] == "casadi-vm"
         # "reference" is refused in one line: the numpy path is a test oracle now
         with pytest.raises(QuadmanipInputError, match="test oracle") as info:
@@ -164,11 +172,20 @@ def test_backend_choice(monkeypatch) -> None:
             assert simulate(full).extra["backend"] == "casadi-vm"
             for name in ("fast", "compiled"):
                 with pytest.raises(QuadmanipInputError, match="no C compiler"):  # load or run
-                    simulate(load_scenario("example1", overrides={
-                        "duration": 0.05, "control.law": "full", "solver.backend": name}))
+                    simulate(
+                        load_scenario(
+                            "example1",
+                            overrides={
+                                "duration": 0.05,
+                                "control.law": "full",
+                                "solver.backend": name,
+                            },
+                        )
+                    )
         # faults are stages of the fast path (issue 11): no fallback for them
-        faults = load_scenario("example1", overrides={
-            "duration": 0.05, "faults.message_delay": 0.01})
+        faults = load_scenario(
+            "example1", overrides={"duration": 0.05, "faults.message_delay": 0.01}
+        )
         assert simulate(faults).extra["backend"] == "compiled"
 
 
@@ -213,8 +230,9 @@ def test_verlet_pair_list_is_the_all_pairs_search() -> None:
         assert got == set(zip(i.tolist(), j.tolist(), strict=True))
         found += len(got)
         ref = avoidance_gradient(p, big_r, r, method="all_pairs")
-        np.testing.assert_allclose(team.avoidance_gradient(p, pairs), ref, rtol=0,
-                                   atol=1e-12 * max(1.0, np.abs(ref).max()))
+        np.testing.assert_allclose(
+            team.avoidance_gradient(p, pairs), ref, rtol=0, atol=1e-12 * max(1.0, np.abs(ref).max())
+        )
     assert found > 1000  # pairs inside R at most steps
     assert 1 < team.list_builds < 120  # rebuilt when needed, not every step
 
@@ -226,8 +244,21 @@ def test_cli_runs_a_sized_swarm_with_decimated_logging(tmp_path) -> None:
     from quadmanip.io.results import load_run
 
     out = tmp_path / "swarm"
-    rc = main(["run", "swarm", "--agents", "5", "--duration", "0.2", "--log-every", "0.05",
-               "--out", str(out), "--quiet"])
+    rc = main(
+        [
+            "run",
+            "swarm",
+            "--agents",
+            "5",
+            "--duration",
+            "0.2",
+            "--log-every",
+            "0.05",
+            "--out",
+            str(out),
+            "--quiet",
+        ]
+    )
     assert rc == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "completed" and summary["n_agents"] == 5

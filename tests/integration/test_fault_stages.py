@@ -45,7 +45,8 @@ CROSS = {
 # Three agents at rest in formation, the arms moving to a target (joint torques matter).
 HOLD = {
     **FAST,
-    "joint_reference.switch_time": 0.0, "joint_reference.shape": "ramp",
+    "joint_reference.switch_time": 0.0,
+    "joint_reference.shape": "ramp",
     "joint_reference.ramp_duration": 0.5,
     "agents": [
         {"position": [0.0, 0.0, 5.0], "offset": [0.0, 0.0, 0.0], "joint_target": [1.0, 1.0]},
@@ -57,30 +58,59 @@ TIGHT = {"solver.method": "BDF", "solver.rtol": 1e-9, "solver.atol": 1e-11}
 BASES = {"cross": CROSS, "hold": HOLD}
 
 CONTINUOUS = {
-    "delay_and_drops": ("cross", {"faults.message_delay": 0.3, "faults.drop_probability": 0.3,
-                                  "faults.message_rate": 10.0}),
-    "sensing_noise": ("cross", {"faults.sensing.position_noise": 0.02,
-                                "faults.sensing.velocity_noise": 0.02,
-                                "faults.sensing.attitude_noise": 0.005,
-                                "faults.sensing.noise_rate": 10.0}),
-    "hover_and_range": ("cross", {
-        "faults.agent_failure": [{"agent": 0, "time": 0.0, "mode": "hover"}],
-        "faults.sensing.range": 0.8}),
-    "fall_and_edge_loss": ("cross", {
-        "faults.agent_failure": [{"agent": 0, "time": 0.4, "mode": "fall"}],
-        "faults.edge_loss": [{"edge": [1, 2], "time": 0.6}]}),
-    "wind_and_gust": ("hold", {"faults.wind.velocity": [4.0, 0.0, 0.0],
-                               "faults.wind.gusts": [{"time": 0.3, "duration": 0.5,
-                                                      "velocity": [0.0, 6.0, 0.0]}]}),
-    "turbulence": ("hold", {"faults.wind.turbulence.intensity": 3.0,
-                            "faults.wind.turbulence.correlation_length": 2.0}),
-    "actuator_limits": ("hold", {"faults.actuators.thrust_max": 5.6,
-                                 "faults.actuators.joint_torque_limit": 0.5}),
+    "delay_and_drops": (
+        "cross",
+        {"faults.message_delay": 0.3, "faults.drop_probability": 0.3, "faults.message_rate": 10.0},
+    ),
+    "sensing_noise": (
+        "cross",
+        {
+            "faults.sensing.position_noise": 0.02,
+            "faults.sensing.velocity_noise": 0.02,
+            "faults.sensing.attitude_noise": 0.005,
+            "faults.sensing.noise_rate": 10.0,
+        },
+    ),
+    "hover_and_range": (
+        "cross",
+        {
+            "faults.agent_failure": [{"agent": 0, "time": 0.0, "mode": "hover"}],
+            "faults.sensing.range": 0.8,
+        },
+    ),
+    "fall_and_edge_loss": (
+        "cross",
+        {
+            "faults.agent_failure": [{"agent": 0, "time": 0.4, "mode": "fall"}],
+            "faults.edge_loss": [{"edge": [1, 2], "time": 0.6}],
+        },
+    ),
+    "wind_and_gust": (
+        "hold",
+        {
+            "faults.wind.velocity": [4.0, 0.0, 0.0],
+            "faults.wind.gusts": [{"time": 0.3, "duration": 0.5, "velocity": [0.0, 6.0, 0.0]}],
+        },
+    ),
+    "turbulence": (
+        "hold",
+        {"faults.wind.turbulence.intensity": 3.0, "faults.wind.turbulence.correlation_length": 2.0},
+    ),
+    "actuator_limits": (
+        "hold",
+        {"faults.actuators.thrust_max": 5.6, "faults.actuators.joint_torque_limit": 0.5},
+    ),
 }
 
 
-def _run(base: dict, duration: float, overrides: dict, scenario: str = "example2-smooth",
-         agents: int | None = None, oracle: bool = False):
+def _run(
+    base: dict,
+    duration: float,
+    overrides: dict,
+    scenario: str = "example2-smooth",
+    agents: int | None = None,
+    oracle: bool = False,
+):
     """The run on the compiled path, or on the numpy oracle (``oracle``)."""
     ov = {**base, "duration": duration, **overrides}
     with warnings.catch_warnings():
@@ -139,19 +169,27 @@ def _assert_close(a: object, b: object, rel: float) -> None:
 
 SAMPLED = {
     "everything": {
-        "faults.drop_probability": 0.4, "faults.message_delay": 0.003,
-        "faults.sensing.position_noise": 0.02, "faults.sensing.velocity_noise": 0.05,
-        "faults.sensing.attitude_noise": 0.01, "faults.sensing.range": 1.2,
-        "faults.wind.velocity": [2.0, 0.0, 0.0], "faults.wind.turbulence.intensity": 2.0,
-        "faults.agent_failure": [{"agent": 0, "time": 0.1, "mode": "fall"},
-                                 {"agent": 2, "time": 0.2, "mode": "hover"}],
+        "faults.drop_probability": 0.4,
+        "faults.message_delay": 0.003,
+        "faults.sensing.position_noise": 0.02,
+        "faults.sensing.velocity_noise": 0.05,
+        "faults.sensing.attitude_noise": 0.01,
+        "faults.sensing.range": 1.2,
+        "faults.wind.velocity": [2.0, 0.0, 0.0],
+        "faults.wind.turbulence.intensity": 2.0,
+        "faults.agent_failure": [
+            {"agent": 0, "time": 0.1, "mode": "fall"},
+            {"agent": 2, "time": 0.2, "mode": "hover"},
+        ],
         "faults.edge_loss": [{"edge": [1, 3], "time": 0.15}],
         "faults.actuators.thrust_max": 5.0,
     },
     # a wind the same at every body takes the compiled RK4 step with the drag
     "drops_noise_gust": {
-        "faults.drop_probability": 0.2, "faults.sensing.position_noise": 0.02,
-        "faults.wind.velocity": [3.0, 0.0, 0.0], "faults.actuators.thrust_max": 4.0,
+        "faults.drop_probability": 0.2,
+        "faults.sensing.position_noise": 0.02,
+        "faults.wind.velocity": [3.0, 0.0, 0.0],
+        "faults.actuators.thrust_max": 4.0,
         "faults.agent_failure": [{"agent": 0, "time": 0.1, "mode": "fall"}],
         "faults.wind.gusts": [{"time": 0.05, "duration": 0.2, "velocity": [0.0, 8.0, 0.0]}],
     },
@@ -166,9 +204,13 @@ def test_sampled_fault_runs_equal_the_reference_to_round_off(kind: str) -> None:
     plain = _run({}, 0.4, {}, "swarm", agents=6)
     assert fast.extra["backend"] == "compiled" and ref.extra["backend"] == "reference"
     assert fast.steps == ref.steps == 400 and fast.status == ref.status == "completed"
-    for a, b in [(fast.q, ref.q), (fast.qd, ref.qd), (fast.rotor_thrusts, ref.rotor_thrusts),
-                 (fast.joint_torques, ref.joint_torques),
-                 (fast.euler_desired, ref.euler_desired)]:
+    for a, b in [
+        (fast.q, ref.q),
+        (fast.qd, ref.qd),
+        (fast.rotor_thrusts, ref.rotor_thrusts),
+        (fast.joint_torques, ref.joint_torques),
+        (fast.euler_desired, ref.euler_desired),
+    ]:
         assert np.abs(a - b).max() <= 1e-12 * max(1.0, np.abs(b).max())
     np.testing.assert_array_equal(fast.saturated, ref.saturated)
     np.testing.assert_array_equal(fast.joint_saturated, ref.joint_saturated)
@@ -188,8 +230,7 @@ def test_drops_at_the_links_are_the_reference_matrix_draws() -> None:
     flat = np.unique(rng.integers(0, n * n, 200))
     for slot in (0, 1, 2**20 + 3):
         whole = counter_generator(seed, STREAM_DROP, slot).random((n, n)).ravel()
-        np.testing.assert_array_equal(philox_uniform(seed, (STREAM_DROP, slot), flat),
-                                      whole[flat])
+        np.testing.assert_array_equal(philox_uniform(seed, (STREAM_DROP, slot), flat), whole[flat])
     matrix, links = Drops(seed, 0.3, n), Drops(seed, 0.3, n, flat.astype(np.int64))
     for slot in range(5):
         np.testing.assert_array_equal(links(slot), matrix(slot).ravel()[flat])
@@ -202,9 +243,13 @@ def test_the_jacobian_under_faults_is_the_derivative_of_the_rhs(monkeypatch) -> 
     from quadmanip.sim.fast import team as fast_team
     from quadmanip.sim.fast.build import build_fast_team
 
-    faults = {"faults.message_delay": 0.3, "faults.sensing.range": 0.8,
-              "faults.sensing.position_noise": 0.01, "faults.sensing.velocity_noise": 0.01,
-              "faults.agent_failure": [{"agent": 2, "time": 0.0, "mode": "hover"}]}
+    faults = {
+        "faults.message_delay": 0.3,
+        "faults.sensing.range": 0.8,
+        "faults.sensing.position_noise": 0.01,
+        "faults.sensing.velocity_noise": 0.01,
+        "faults.agent_failure": [{"agent": 2, "time": 0.0, "mode": "hover"}],
+    }
     scenario = load_scenario("example2-smooth", overrides={**CROSS, **faults})
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -221,8 +266,9 @@ def test_the_jacobian_under_faults_is_the_derivative_of_the_rhs(monkeypatch) -> 
     for fast in (team, sparse):
         fast.faults.start(0.0, x0)
     jac = team.jacobian(t, x)
-    np.testing.assert_allclose(sparse.jacobian(t, x).toarray(), jac, rtol=0,
-                               atol=1e-12 * np.abs(jac).max())
+    np.testing.assert_allclose(
+        sparse.jacobian(t, x).toarray(), jac, rtol=0, atol=1e-12 * np.abs(jac).max()
+    )
     y = x.ravel()
     fd = np.empty_like(jac)
     for c in range(y.size):
@@ -241,8 +287,9 @@ def test_the_compiled_draws_equal_the_numpy_ones() -> None:
     assert (philox._native() is not None) == (_compiler() is not None)
     flat = np.arange(0, 5000, 7, dtype=np.int64)
     k0, k1 = philox._key([3, STREAM_DROP, 9])
-    np.testing.assert_array_equal(philox.uniform_at([3, STREAM_DROP, 9], flat),
-                                  philox.uniform_numpy(k0, k1, flat))
     np.testing.assert_array_equal(
-        philox.uniform_numpy(k0, k1, flat),
-        counter_generator(3, STREAM_DROP, 9).random(5000)[flat])
+        philox.uniform_at([3, STREAM_DROP, 9], flat), philox.uniform_numpy(k0, k1, flat)
+    )
+    np.testing.assert_array_equal(
+        philox.uniform_numpy(k0, k1, flat), counter_generator(3, STREAM_DROP, 9).random(5000)[flat]
+    )

@@ -88,8 +88,13 @@ def test_edge_loss_changes_the_trajectory_only_after_it_happens() -> None:
     assert faults_of(base) == {"active": []}
     from oracle.build import build_team
 
-    scenario = load_scenario(BASE, overrides={**CROSS, "faults.edge_loss": [
-        {"edge": [1, 2], "time": 1.0, "graphs": "position"}]})
+    scenario = load_scenario(
+        BASE,
+        overrides={
+            **CROSS,
+            "faults.edge_loss": [{"edge": [1, 2], "time": 1.0, "graphs": "position"}],
+        },
+    )
     model = build_team(scenario)[0].faults
     assert model.adjacency_at(0.5)[1, 2] > 0 and model.adjacency_at(1.0)[1, 2] == 0
     assert model.adjacency_at(2.0, "velocity")[1, 2] > 0
@@ -150,8 +155,12 @@ def test_a_failed_agent_falls_and_is_not_flagged_as_flipped() -> None:
 
 # ----------------------------------------------------------------- sensing
 def test_sensing_noise_reproduces_with_its_seed_and_differs_with_another() -> None:
-    noise = {"faults.sensing.position_noise": 0.05, "faults.sensing.velocity_noise": 0.02,
-             "faults.sensing.attitude_noise": 0.01, "faults.sensing.noise_rate": 10.0}
+    noise = {
+        "faults.sensing.position_noise": 0.05,
+        "faults.sensing.velocity_noise": 0.02,
+        "faults.sensing.attitude_noise": 0.01,
+        "faults.sensing.noise_rate": 10.0,
+    }
     a = run(HOLD, 0.5, **BDF, **{**noise, "faults.seed": 1})
     b = run(HOLD, 0.5, **BDF, **{**noise, "faults.seed": 1})
     c = run(HOLD, 0.5, **BDF, **{**noise, "faults.seed": 2})
@@ -207,17 +216,22 @@ def test_gusts_act_only_on_their_window_and_turbulence_deforms_the_formation() -
     calm = g.time <= 0.5
     assert np.abs(g.positions[calm] - g.positions[0]).max() < 1e-6
     assert np.all(g.positions[-1, :, 1] - g.positions[0, :, 1] > 0.1)
-    turb = {"faults.wind.turbulence.intensity": 3.0,
-            "faults.wind.turbulence.correlation_length": 2.0}
+    turb = {
+        "faults.wind.turbulence.intensity": 3.0,
+        "faults.wind.turbulence.correlation_length": 2.0,
+    }
     t = run(HOLD, 2.0, **turb)
     assert summarize(t)["formation_error_final"] > 1e-3  # bodies apart see different wind
 
 
 def test_wind_model_gust_shape_turbulence_variance_and_jacobians() -> None:
-    scenario = load_scenario(BASE, overrides={
-        "faults.wind.gusts": [{"time": 1.0, "duration": 2.0, "velocity": [0.0, 0.0, 2.0]}],
-        "faults.wind.turbulence.intensity": 1.5,
-    })
+    scenario = load_scenario(
+        BASE,
+        overrides={
+            "faults.wind.gusts": [{"time": 1.0, "duration": 2.0, "velocity": [0.0, 0.0, 2.0]}],
+            "faults.wind.turbulence.intensity": 1.5,
+        },
+    )
     wind = Wind.from_config(scenario.faults.wind, seed=11)
     assert np.allclose(wind.gust(2.0), [0.0, 0.0, 2.0]) and np.allclose(wind.gust(0.5), 0.0)
     assert wind.breakpoints() == [1.0, 3.0]
@@ -237,15 +251,20 @@ def test_wind_model_gust_shape_turbulence_variance_and_jacobians() -> None:
         dq = np.zeros(robot.n_dof)
         dq[k] = h
         plus, minus = robot.body_poses(q + dq), robot.body_poses(q - dq)
-        fd = np.concatenate([(plus[b]["com"] - minus[b]["com"]) / (2 * h)
-                             for b in robot.body_names])
+        fd = np.concatenate(
+            [(plus[b]["com"] - minus[b]["com"]) / (2 * h) for b in robot.body_names]
+        )
         assert np.allclose(jac[0][:, k], fd, atol=1e-6)
 
 
 # ----------------------------------------------------------------- actuators
 def test_actuator_limits_clip_and_count_saturation() -> None:
-    moving = {**HOLD, "joint_reference.switch_time": 0.0, "joint_reference.shape": "ramp",
-              "joint_reference.ramp_duration": 0.5}
+    moving = {
+        **HOLD,
+        "joint_reference.switch_time": 0.0,
+        "joint_reference.shape": "ramp",
+        "joint_reference.ramp_duration": 0.5,
+    }
     moving["agents"] = [{**a, "joint_target": [1.0, 1.0]} for a in HOLD["agents"]]
     limits = {"faults.actuators.thrust_max": 5.6, "faults.actuators.joint_torque_limit": 0.5}
     r = run(moving, 1.0, **limits)
@@ -270,9 +289,20 @@ def test_bad_fault_settings_are_input_errors() -> None:
 def _start(args: list[str], tmp_path: Path) -> tuple[subprocess.Popen, list[str]]:
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     proc = subprocess.Popen(
-        [sys.executable, "-m", "quadmanip.cli", "run", *args, "--out", str(tmp_path / "out"),
-         "--no-figures"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, cwd=tmp_path,
+        [
+            sys.executable,
+            "-m",
+            "quadmanip.cli",
+            "run",
+            *args,
+            "--out",
+            str(tmp_path / "out"),
+            "--no-figures",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        env=env,
+        cwd=tmp_path,
     )
     chunks: list[str] = []
 
@@ -347,9 +377,20 @@ def test_a_run_that_fails_midway_writes_what_it_has(tmp_path, monkeypatch) -> No
     write_run(r, tmp_path / "lib")
     assert load_summary(tmp_path / "lib")["status"] == "error"
 
-    code = cli.main(["run", "example1", "--set", "faults.sensing.range=6.0",
-                     "--duration", "1",
-                     "--out", str(tmp_path / "cli"), "--no-figures", "--quiet"])
+    code = cli.main(
+        [
+            "run",
+            "example1",
+            "--set",
+            "faults.sensing.range=6.0",
+            "--duration",
+            "1",
+            "--out",
+            str(tmp_path / "cli"),
+            "--no-figures",
+            "--quiet",
+        ]
+    )
     assert code == 1
     summary = load_summary(tmp_path / "cli")
     assert summary["status"] == "error" and "actuator driver crashed" in json.dumps(summary)

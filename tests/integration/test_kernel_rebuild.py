@@ -90,7 +90,10 @@ def _fresh_process(src: Path, cache: Path, mode: str) -> dict:
     env = {**os.environ, "PYTHONPATH": str(src), "QUADMANIP_CACHE": str(cache)}
     done = subprocess.run(
         [sys.executable, "-W", "ignore", "-c", SCRIPT, mode],
-        env=env, capture_output=True, text=True, timeout=300,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
     )
     assert done.returncode == 0, done.stderr[-2000:]
     result = json.loads(done.stdout.strip().splitlines()[-1])

@@ -49,12 +49,19 @@ TIGHT = {"solver.rtol": 1e-10, "solver.atol": 1e-12}
 def robot_overrides(robot: str, k_alpha1: float = 5.0, k_alpha2: float = 2.0) -> dict:
     """Example 1's team on ``robot`` (the three-joint arm gets a gain and target per joint)."""
     if robot == "three-joint":
-        out: dict = {"robot.preset": "three-joint", "gains.k_alpha1": [k_alpha1] * 3,
-                     "gains.k_alpha2": [k_alpha2] * 3, "gains.lambda_alpha": [10.0] * 3}
+        out: dict = {
+            "robot.preset": "three-joint",
+            "gains.k_alpha1": [k_alpha1] * 3,
+            "gains.k_alpha2": [k_alpha2] * 3,
+            "gains.lambda_alpha": [10.0] * 3,
+        }
         out.update({f"agents.{i}.joint_target": [0.1, -0.2, 0.3] for i in range(4)})
         return out
-    return {"robot.component": robot == "paper+component",
-            "gains.k_alpha1": [k_alpha1] * 2, "gains.k_alpha2": [k_alpha2] * 2}
+    return {
+        "robot.component": robot == "paper+component",
+        "gains.k_alpha1": [k_alpha1] * 2,
+        "gains.k_alpha2": [k_alpha2] * 2,
+    }
 
 
 def both_paths(overrides: dict):
@@ -72,8 +79,9 @@ def relative(a: np.ndarray, b: np.ndarray) -> float:
 
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_full_law_continuous_agrees_with_the_reference(robot: str) -> None:
-    fast, ref = both_paths({**robot_overrides(robot), **TIGHT, "control.law": "full",
-                            "duration": 0.2})
+    fast, ref = both_paths(
+        {**robot_overrides(robot), **TIGHT, "control.law": "full", "duration": 0.2}
+    )
     assert fast.status == ref.status == "completed"
     np.testing.assert_array_equal(fast.time, ref.time)
     for a, b in [(fast.q, ref.q), (fast.qd, ref.qd)]:
@@ -90,16 +98,26 @@ def test_full_law_sampled_agrees_with_the_reference_to_round_off(robot: str) -> 
     the sampled full law diverges after ~17 samples on both paths alike (its q̈ estimate
     closes an algebraic loop through the inertial couplings): 15 samples there."""
     periods = 15 if robot == "three-joint" else 300
-    fast, ref = both_paths({
-        **robot_overrides(robot, k_alpha1=0.01, k_alpha2=0.0), "control.law": "full",
-        "control.rate": 1000.0, "solver.dt": 1e-3, "duration": periods * 1e-3,
-        "output.sample_dt": 1e-3, "control.consensus_soft_start": 10.0,
-    })
+    fast, ref = both_paths(
+        {
+            **robot_overrides(robot, k_alpha1=0.01, k_alpha2=0.0),
+            "control.law": "full",
+            "control.rate": 1000.0,
+            "solver.dt": 1e-3,
+            "duration": periods * 1e-3,
+            "output.sample_dt": 1e-3,
+            "control.consensus_soft_start": 10.0,
+        }
+    )
     assert fast.status == ref.status == "completed"
     assert fast.steps == ref.steps == periods
     np.testing.assert_array_equal(fast.time, ref.time)
-    for a, b in [(fast.q, ref.q), (fast.qd, ref.qd), (fast.rotor_thrusts, ref.rotor_thrusts),
-                 (fast.euler_desired, ref.euler_desired)]:
+    for a, b in [
+        (fast.q, ref.q),
+        (fast.qd, ref.qd),
+        (fast.rotor_thrusts, ref.rotor_thrusts),
+        (fast.euler_desired, ref.euler_desired),
+    ]:
         # round-off, amplified by the q̈ estimate (q̇_k − q̇_{k−1})/T: measured <= 3e-11
         assert relative(a, b) < 1e-9
     np.testing.assert_array_equal(fast.saturated, ref.saturated)
@@ -138,8 +156,11 @@ class PDGravity(BaseLaw):
 
 
 def test_a_law_written_in_a_test_file_flies_on_the_fast_path() -> None:
-    overrides = {"control.law": "test-pd-gravity", "duration": 0.3,
-                 "control.consensus_soft_start": 10.0}
+    overrides = {
+        "control.law": "test-pd-gravity",
+        "duration": 0.3,
+        "control.consensus_soft_start": 10.0,
+    }
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         result = simulate(load_scenario("example1", overrides=overrides))

@@ -36,8 +36,16 @@ def _run(out: Path, scenario: str, *extra: str) -> dict:
 def test_the_damped_potential_runs_compiled_and_changes_the_result(tmp_path) -> None:
     toml = str(EXAMPLE / "damped_apf.toml")
     damped = _run(tmp_path / "damped", toml, "--duration", "4")
-    plain = _run(tmp_path / "apf", toml, "--duration", "4", "--set", "avoidance.kind=apf",
-                 "--set", "avoidance.options={}")
+    plain = _run(
+        tmp_path / "apf",
+        toml,
+        "--duration",
+        "4",
+        "--set",
+        "avoidance.kind=apf",
+        "--set",
+        "avoidance.options={}",
+    )
     assert damped["status"] == plain["status"] == "completed"
     assert damped["backend"] != "reference"
     # the closest approach (t ≈ 2.7 s) is further apart with the damping on
@@ -67,8 +75,9 @@ def test_the_examples_jacobian_is_its_forces_derivative() -> None:
     assert flt.radius == 8.0 and flt.reads_velocity
     pairs = _pairs()
     force = flt.pair_force(pairs)
-    flipped = flt.pair_force(type(pairs)(0.0, pairs.j, pairs.i, -pairs.diff, pairs.d2,
-                                         -pairs.dv, pairs.n))
+    flipped = flt.pair_force(
+        type(pairs)(0.0, pairs.j, pairs.i, -pairs.diff, pairs.d2, -pairs.dv, pairs.n)
+    )
     np.testing.assert_allclose(flipped, -force, rtol=0, atol=1e-12)  # odd: j's share is −f
     assert np.all(force[pairs.d2 >= 64.0] == 0.0)  # nothing beyond its radius
     exact, numeric = flt.pair_jacobian(pairs), numeric_pair_jacobian(flt, pairs)
@@ -97,8 +106,13 @@ class _Differenced:
 
     reads_velocity = True
 
-    def __init__(self, detection_radius: float, safe_distance: float, gain: float = 5.0,
-                 reach: float | None = None) -> None:
+    def __init__(
+        self,
+        detection_radius: float,
+        safe_distance: float,
+        gain: float = 5.0,
+        reach: float | None = None,
+    ) -> None:
         from quadmanip.registry import lookup
 
         load_plugin(EXAMPLE / "damped_apf.py")
@@ -135,8 +149,12 @@ def test_the_closed_loop_jacobian_holds_the_filters_part(kind, agents) -> None:
     load_plugin(EXAMPLE / "damped_apf.py")
     over = {"avoidance.kind": kind, "avoidance.options": {"gain": 5.0, "reach": 3.0}}
     if agents:
-        scn = quadmanip.load_scenario("swarm", agents=agents, plugins=[EXAMPLE / "damped_apf.py"],
-                                      overrides={**over, "control.rate": None})
+        scn = quadmanip.load_scenario(
+            "swarm",
+            agents=agents,
+            plugins=[EXAMPLE / "damped_apf.py"],
+            overrides={**over, "control.rate": None},
+        )
     else:
         scn = quadmanip.load_scenario(EXAMPLE / "damped_apf.toml", overrides=over)
     team = _team(scn)
@@ -174,17 +192,27 @@ def test_a_sensing_range_fades_any_filter_in_and_the_jacobian_follows(kind) -> N
         np.add.at(grad, pairs.i, coef[:, None] * pairs.diff)
         np.add.at(grad, pairs.j, -coef[:, None] * pairs.diff)
         assert np.any((d > 3.6) & (d < 4.0))
-        np.testing.assert_allclose(team.avoidance_gradient(p, pairs), grad, rtol=1e-13,
-                                   atol=1e-13)
+        np.testing.assert_allclose(team.avoidance_gradient(p, pairs), grad, rtol=1e-13, atol=1e-13)
     assert _jacobian_error(team, x, 4) < 1e-8
 
 
 def test_a_large_team_runs_the_filter_compiled(tmp_path) -> None:
     plugin = str(EXAMPLE / "damped_apf.py")
     for options in ("{gain = 5.0, reach = 3.0}", "{}"):
-        summary = _run(tmp_path / "swarm", "swarm", "--agents", "100", "--duration", "0.3",
-                       "--plugin", plugin, "--set", "avoidance.kind=damped-apf",
-                       "--set", f"avoidance.options={options}")
+        summary = _run(
+            tmp_path / "swarm",
+            "swarm",
+            "--agents",
+            "100",
+            "--duration",
+            "0.3",
+            "--plugin",
+            plugin,
+            "--set",
+            "avoidance.kind=damped-apf",
+            "--set",
+            f"avoidance.options={options}",
+        )
         assert summary["status"] == "completed" and summary["n_agents"] == 100
 
 
@@ -192,11 +220,15 @@ def test_bad_filter_options_are_one_line(capsys) -> None:
     args = ["check", str(EXAMPLE / "damped_apf.toml")]
     assert main([*args, "--set", "avoidance.options={gian = 1.0}"]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.endswith("avoidance.options.gian (override): safety filter 'damped-apf' has "
-                        "no option 'gian'; its options are gain, reach"), err
+    assert err.endswith(
+        "avoidance.options.gian (override): safety filter 'damped-apf' has "
+        "no option 'gian'; its options are gain, reach"
+    ), err
     assert main([*args, "--set", "avoidance.options={gain = -1.0}"]) == 2
-    assert "avoidance.options.gain (override): must be a number > 0, got -1.0" in \
-        capsys.readouterr().err
+    assert (
+        "avoidance.options.gain (override): must be a number > 0, got -1.0"
+        in capsys.readouterr().err
+    )
     assert main([*args, "--set", "solver.backend=reference"]) == 2
     assert "the numpy path is now a test oracle" in capsys.readouterr().err
     assert main([*args, "--set", "avoidance.kind=dampd-apf"]) == 2
@@ -204,8 +236,7 @@ def test_bad_filter_options_are_one_line(capsys) -> None:
 
 
 # ----------------------------------------------------------------------- disturbance
-PUSH = {"faults.disturbance.options": {"force": [1.0, 0.0, 0.0], "start": 0.5,
-                                       "duration": 1.0}}
+PUSH = {"faults.disturbance.options": {"force": [1.0, 0.0, 0.0], "start": 0.5, "duration": 1.0}}
 
 
 @pytest.mark.parametrize("rate", [None, 500.0])
@@ -219,27 +250,42 @@ def test_the_payload_push_runs_on_both_paths_and_moves_the_team(rate) -> None:
     np.testing.assert_allclose(fast.q[-1], ref.q[-1], rtol=0, atol=1e-6)
     report = fast.extra["faults"]["disturbance"]
     assert report["max_force"] == pytest.approx(1.0, rel=1e-9)  # one 1 N push per agent
-    calm = quadmanip.simulate(quadmanip.load_scenario("example2-smooth", overrides={
-        "duration": 2.0, "solver.backend": "fast", "control.rate": rate}))
+    calm = quadmanip.simulate(
+        quadmanip.load_scenario(
+            "example2-smooth",
+            overrides={"duration": 2.0, "solver.backend": "fast", "control.rate": rate},
+        )
+    )
     drift = (fast.q[-1, :, 0] - calm.q[-1, :, 0]).mean()
     assert drift > 1e-3  # pushed along +x
 
 
 def test_the_payload_push_from_the_command_line(tmp_path, capsys) -> None:
-    summary = _run(tmp_path / "push", str(EXAMPLE / "payload_push.toml"), "--duration", "1",
-                   "--set", "faults.disturbance.options={force = [2.0, 0.0, 0.0], start = 0.2}")
+    summary = _run(
+        tmp_path / "push",
+        str(EXAMPLE / "payload_push.toml"),
+        "--duration",
+        "1",
+        "--set",
+        "faults.disturbance.options={force = [2.0, 0.0, 0.0], start = 0.2}",
+    )
     entry = summary["faults"]["active"][0]
     assert entry["type"] == "disturbance" and entry["kind"] == "payload-push"
     assert entry["max_force"] == pytest.approx(2.0, rel=1e-9)
     args = ["check", str(EXAMPLE / "payload_push.toml")]
     assert main([*args, "--set", "faults.disturbance.options={forse = [1, 0, 0]}"]) == 2
     err = capsys.readouterr().err.strip()
-    assert re.search(r"faults\.disturbance\.options\.forse \(override\): disturbance "
-                     r"'payload-push' has no option 'forse'; its options are force, start, "
-                     r"duration$", err), err
+    assert re.search(
+        r"faults\.disturbance\.options\.forse \(override\): disturbance "
+        r"'payload-push' has no option 'forse'; its options are force, start, "
+        r"duration$",
+        err,
+    ), err
     assert main([*args, "--set", "faults.wind.velocity=[1.0, 0.0, 0.0]"]) == 2
-    assert "faults.wind.velocity (override): sets the built-in wind, but " \
-           "faults.disturbance.kind = 'payload-push' replaces it" in capsys.readouterr().err
+    assert (
+        "faults.wind.velocity (override): sets the built-in wind, but "
+        "faults.disturbance.kind = 'payload-push' replaces it" in capsys.readouterr().err
+    )
     assert main(["check", "example1", "--set", "faults.disturbance.options={a = 1}"]) == 2
     assert "the built-in wind takes its settings from [faults.wind]" in capsys.readouterr().err
 
@@ -258,13 +304,11 @@ def test_the_builtin_wind_is_a_registered_air_flow() -> None:
 def test_the_pd_gravity_law_runs_compiled_and_changes_the_result(tmp_path, capsys) -> None:
     toml = str(EXAMPLE / "pd_gravity.toml")
     pd = _run(tmp_path / "pd", toml, "--duration", "4")
-    paper = _run(tmp_path / "paper", toml, "--duration", "4", "--set",
-                 "control.law=simplified")
+    paper = _run(tmp_path / "paper", toml, "--duration", "4", "--set", "control.law=simplified")
     assert pd["status"] == paper["status"] == "completed" and pd["backend"] != "reference"
     assert abs(pd["max_tilt_deg"] - paper["max_tilt_deg"]) > 0.5
     assert main(["check", toml, "--set", "solver.backend=reference"]) == 2
-    assert "'reference' is gone: the numpy path is now a test oracle" in \
-        capsys.readouterr().err
+    assert "'reference' is gone: the numpy path is now a test oracle" in capsys.readouterr().err
 
 
 # ----------------------------------------------------------------------- exchange, sensing
@@ -276,12 +320,12 @@ def test_todays_exchange_and_sensing_are_registered() -> None:
     assert names("exchange") == ["delayed", "ideal", "lossy"]
     assert names("sensing") == ["ideal", "noise", "range"]
     drops = Drops(3, 0.3, 4)
-    for delay, lost, name in ((0.0, None, "Ideal"), (0.1, None, "Delayed"),
-                              (0.1, drops, "Lossy")):
+    for delay, lost, name in ((0.0, None, "Ideal"), (0.1, None, "Delayed"), (0.1, drops, "Lossy")):
         model = exchange_for((4, 4), delay, 50.0, False, lost)
         assert isinstance(model, Exchange) and type(model).__name__ == f"{name}Exchange"
-        np.testing.assert_array_equal(model.message_times(1.234),
-                                      message_times(1.234, delay, 50.0, False, lost, (4, 4)))
+        np.testing.assert_array_equal(
+            model.message_times(1.234), message_times(1.234, delay, 50.0, False, lost, (4, 4))
+        )
     noise = SensingNoise(0, 2, 0.1, 0.01, 0.1, 50.0)
     x = np.zeros((2, 16))
     assert isinstance(noise, Sensing) and np.abs(noise.estimate(0.3, x, 8)).max() > 0

@@ -18,10 +18,15 @@ from quadmanip.cli import main
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "examples" / "plugins"
-FAST = ["--set", "solver.backend=fast", "--duration", "2", "--no-figures", "--quiet",
-        "--overwrite"]
-RING = ["--set", "graph.topology=ring", "--set", "velocity_graph.topology=ring",
-        "--set", "graph.options={}"]
+FAST = ["--set", "solver.backend=fast", "--duration", "2", "--no-figures", "--quiet", "--overwrite"]
+RING = [
+    "--set",
+    "graph.topology=ring",
+    "--set",
+    "velocity_graph.topology=ring",
+    "--set",
+    "graph.options={}",
+]
 
 
 def _summary(out: Path) -> dict:
@@ -57,23 +62,38 @@ def test_the_wheel_adjacency_is_the_ring_plus_spokes() -> None:
     ring = adjacency_of(make_topology("ring", 0.5), np.zeros((6, 3))).toarray()
     spokes = a - ring
     assert np.all(spokes >= 0) and sorted(map(tuple, np.argwhere(spokes))) == [
-        (0, 2), (0, 3), (0, 4), (2, 0), (3, 0), (4, 0)]
-    hub = adjacency_of(make_topology("wheel", 0.5, options={"hub": 3}), np.zeros((6, 3)),
-                       "wheel")
+        (0, 2),
+        (0, 3),
+        (0, 4),
+        (2, 0),
+        (3, 0),
+        (4, 0),
+    ]
+    hub = adjacency_of(make_topology("wheel", 0.5, options={"hub": 3}), np.zeros((6, 3)), "wheel")
     assert hub[3].nnz == 5
 
 
 @pytest.mark.filterwarnings("ignore::quadmanip.errors.TheoremConditionWarning")
 def test_plugin_option_and_command_line_plugin(tmp_path, capsys) -> None:
     # --plugin FILE with a built-in: its names are valid choices, options included
-    args = ["check", "example1", "--plugin", str(EXAMPLE / "wheel.py"),
-            "--set", "graph.topology=wheel", "--set", "graph.options={hub = 2}"]
+    args = [
+        "check",
+        "example1",
+        "--plugin",
+        str(EXAMPLE / "wheel.py"),
+        "--set",
+        "graph.topology=wheel",
+        "--set",
+        "graph.options={hub = 2}",
+    ]
     assert main(args) == 0
     assert "ok" in capsys.readouterr().out
     assert main([*args[:-1], "graph.options={hub = 7}"]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.startswith("quadmanip: error: builtin/example1.toml: graph.options.hub "
-                          "(override): must be an agent index in [0, 3], got 7")
+    assert err.startswith(
+        "quadmanip: error: builtin/example1.toml: graph.options.hub "
+        "(override): must be an agent index in [0, 3], got 7"
+    )
 
 
 def _scenario(tmp_path: Path, plugins: str, topology: str = "wheel") -> Path:
@@ -87,23 +107,56 @@ def _scenario(tmp_path: Path, plugins: str, topology: str = "wheel") -> Path:
     return path
 
 
-@pytest.mark.parametrize(("plugins", "plugin_text", "topology", "needle"), [
-    ('plugins = ["nothere.py"]', None, "wheel", r"plugins\.0 \(line 9\): no such plugin file "
-     r".*nothere\.py$"),
-    ('plugins = ["bad.py"]', "import math\n\nraise ValueError('no wheel today')\n", "wheel",
-     r"plugins\.0 \(line 9\): plugin .*bad\.py:3 failed to load: ValueError: no wheel today$"),
-    ('plugins = ["bad.py"]', "def f(:\n", "wheel", r"bad\.py:1 failed to load: SyntaxError"),
-    (f'plugins = ["{EXAMPLE / "wheel.py"}"]', None, "wheell",
-     r"graph\.topology \(line \d+\): unknown choice 'wheell'; did you mean 'wheel'\?"),
-    ('plugins = []', None, "wheel", r"graph\.topology \(line \d+\): 'wheel' is registered by the "
-     r"plugin .*examples/plugins/wheel\.py, which this scenario does not load; add it to "
-     r"plugins"),
-    ('plugins = []', None, "hub", r"graph\.topology \(line \d+\): unknown choice 'hub'; choose "
-     r"one of .*'wheel'.*, or register your own in a plugin file \(docs/extending\.md\)$"),
-    ('plugins = "wheel.py"', None, "wheel", r"plugins \(line 9\): expected a list of file paths"),
-])
-def test_bad_plugins_are_one_line_and_exit_2(tmp_path, capsys, plugins, plugin_text, topology,
-                                             needle) -> None:
+@pytest.mark.parametrize(
+    ("plugins", "plugin_text", "topology", "needle"),
+    [
+        (
+            'plugins = ["nothere.py"]',
+            None,
+            "wheel",
+            r"plugins\.0 \(line 9\): no such plugin file "
+            r".*nothere\.py$",
+        ),
+        (
+            'plugins = ["bad.py"]',
+            "import math\n\nraise ValueError('no wheel today')\n",
+            "wheel",
+            r"plugins\.0 \(line 9\): plugin .*bad\.py:3 failed to load: "
+            r"ValueError: no wheel today$",
+        ),
+        ('plugins = ["bad.py"]', "def f(:\n", "wheel", r"bad\.py:1 failed to load: SyntaxError"),
+        (
+            f'plugins = ["{EXAMPLE / "wheel.py"}"]',
+            None,
+            "wheell",
+            r"graph\.topology \(line \d+\): unknown choice 'wheell'; did you mean 'wheel'\?",
+        ),
+        (
+            "plugins = []",
+            None,
+            "wheel",
+            r"graph\.topology \(line \d+\): 'wheel' is registered by the "
+            r"plugin .*examples/plugins/wheel\.py, which this scenario does not load; add it to "
+            r"plugins",
+        ),
+        (
+            "plugins = []",
+            None,
+            "hub",
+            r"graph\.topology \(line \d+\): unknown choice 'hub'; choose "
+            r"one of .*'wheel'.*, or register your own in a plugin file \(docs/extending\.md\)$",
+        ),
+        (
+            'plugins = "wheel.py"',
+            None,
+            "wheel",
+            r"plugins \(line 9\): expected a list of file paths",
+        ),
+    ],
+)
+def test_bad_plugins_are_one_line_and_exit_2(
+    tmp_path, capsys, plugins, plugin_text, topology, needle
+) -> None:
     import re
 
     from quadmanip.registry import load_plugin
@@ -124,7 +177,8 @@ def test_bad_plugins_are_one_line_and_exit_2(tmp_path, capsys, plugins, plugin_t
 def test_command_line_plugin_errors_and_builtins_take_no_plugins_key(capsys, tmp_path) -> None:
     assert main(["check", "example1", "--plugin", str(tmp_path / "none.py")]) == 2
     assert capsys.readouterr().err.strip() == (
-        f"quadmanip: error: --plugin: no such plugin file {tmp_path / 'none.py'}")
+        f"quadmanip: error: --plugin: no such plugin file {tmp_path / 'none.py'}"
+    )
     assert main(["check", "example1", "--set", 'plugins=["wheel.py"]']) == 2
     assert "a built-in scenario loads no plugin files" in capsys.readouterr().err
 
@@ -151,15 +205,15 @@ def test_sweep_workers_load_the_plugin_shipped_with_the_base(tmp_path) -> None:
     shutil.copy(EXAMPLE / "wheel.toml", home / "wheel.toml")
     shutil.copy(EXAMPLE / "wheel.py", home / "wheel.py")
     (home / "sweep.toml").write_text(
-        'base = "wheel.toml"\n[overrides]\nduration = 0.3\n'
-        '[axes]\n"graph.weight" = [0.4, 0.5]\n'
+        'base = "wheel.toml"\n[overrides]\nduration = 0.3\n[axes]\n"graph.weight" = [0.4, 0.5]\n'
     )
     spec = load_sweep(home / "sweep.toml")
     assert [Path(p).name for p, _ in spec.plugins] == ["wheel.py"]
     moved = tmp_path / "elsewhere"
     home.rename(moved)  # as on another machine: only the shipped texts are left
-    cluster = LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
-                           dashboard_address=None)
+    cluster = LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None
+    )
     try:
         with Client(cluster) as client:
             run_sweep(spec, tmp_path / "out", client=client, progress=False)
@@ -175,13 +229,18 @@ def test_both_paths_see_the_same_plugin_graph_options_included() -> None:
     import quadmanip
     from oracle import simulate_reference
 
-    scn = quadmanip.load_scenario(EXAMPLE / "wheel.toml", overrides={
-        "duration": 0.2, "graph.options": {"hub": 1}, "solver.backend": "fast"})
+    scn = quadmanip.load_scenario(
+        EXAMPLE / "wheel.toml",
+        overrides={"duration": 0.2, "graph.options": {"hub": 1}, "solver.backend": "fast"},
+    )
     fast, ref = quadmanip.simulate(scn), simulate_reference(scn)
     assert fast.extra["backend"] == "compiled" and ref.extra["backend"] == "reference"
     np.testing.assert_allclose(fast.q[-1], ref.q[-1], rtol=1e-7, atol=1e-7)
-    hub0 = quadmanip.simulate(quadmanip.load_scenario(EXAMPLE / "wheel.toml", overrides={
-        "duration": 0.2, "solver.backend": "fast"}))
+    hub0 = quadmanip.simulate(
+        quadmanip.load_scenario(
+            EXAMPLE / "wheel.toml", overrides={"duration": 0.2, "solver.backend": "fast"}
+        )
+    )
     assert np.abs(hub0.q[-1] - fast.q[-1]).max() > 1e-6  # the option reached the graph
 
 
@@ -195,23 +254,41 @@ def test_docs_extending_shows_the_example_as_it_is() -> None:
 
 
 _BAD_TOPOLOGIES = {
-    "t-directed": ("directed = True", "return from_edges([0], [1], self.weight, len(p))",
-                   r"graph\.topology \(line \d+\): the 't-directed' topology is directed, but the "
-                   r"consensus and arm laws need an undirected graph"),
-    "t-varying": ("time_varying = True", "return from_edges([0], [1], self.weight, len(p))",
-                  r"the 't-varying' topology changes with time, but a run keeps the graph of the "
-                  r"start positions"),
-    "t-raises": ("", "return [1, 2][5]",
-                 r"graph\.topology \(line \d+\): the 't-raises' topology failed on 4 agents: "
-                 r"IndexError: list index out of range \(at .*t_raises\.py:13\)$"),
-    "t-negative": ("", "return -from_edges([0], [1], self.weight, len(p))",
-                   r"graph\.topology \(line \d+\): the 't-negative' topology's adjacency must be "
-                   r"non-negative; entry \(0, 1\) is -0\.5"),
-    "t-small": ("", "return from_edges([0], [1], self.weight, 2)",
-                r"the 't-small' topology's adjacency is \(2, 2\) for 4 agents"),
-    "t-lonely": ("", "return from_edges([0], [1], self.weight, len(p))",
-                 r"graph\.topology \(line \d+\): the graph is not connected: agents \{0, 1\} \| "
-                 r"\{2\} \| \{3\}"),
+    "t-directed": (
+        "directed = True",
+        "return from_edges([0], [1], self.weight, len(p))",
+        r"graph\.topology \(line \d+\): the 't-directed' topology is directed, but the "
+        r"consensus and arm laws need an undirected graph",
+    ),
+    "t-varying": (
+        "time_varying = True",
+        "return from_edges([0], [1], self.weight, len(p))",
+        r"the 't-varying' topology changes with time, but a run keeps the graph of the "
+        r"start positions",
+    ),
+    "t-raises": (
+        "",
+        "return [1, 2][5]",
+        r"graph\.topology \(line \d+\): the 't-raises' topology failed on 4 agents: "
+        r"IndexError: list index out of range \(at .*t_raises\.py:13\)$",
+    ),
+    "t-negative": (
+        "",
+        "return -from_edges([0], [1], self.weight, len(p))",
+        r"graph\.topology \(line \d+\): the 't-negative' topology's adjacency must be "
+        r"non-negative; entry \(0, 1\) is -0\.5",
+    ),
+    "t-small": (
+        "",
+        "return from_edges([0], [1], self.weight, 2)",
+        r"the 't-small' topology's adjacency is \(2, 2\) for 4 agents",
+    ),
+    "t-lonely": (
+        "",
+        "return from_edges([0], [1], self.weight, len(p))",
+        r"graph\.topology \(line \d+\): the graph is not connected: agents \{0, 1\} \| "
+        r"\{2\} \| \{3\}",
+    ),
 }
 
 

@@ -60,14 +60,18 @@ def _close_loop(scenario, controller, plant: Plant) -> dict[str, np.ndarray]:
     periods = int(np.floor(scenario.duration * controller.rate + 1e-9))
     every = max(1, int(round(scenario.output.sample_dt * controller.rate)))
     log: dict[str, list[np.ndarray]] = {
-        k: [] for k in ("q", "qd", "thrusts", "joint_torques", "euler_desired")}
+        k: [] for k in ("q", "qd", "thrusts", "joint_torques", "euler_desired")
+    }
     for k in range(periods + 1):
         command = controller(k * controller.period, state.q, state.qd, memory)
         if k % every == 0 or k == periods:
-            for name, value in (("q", state.q), ("qd", state.qd),
-                                ("thrusts", command.thrusts),
-                                ("joint_torques", command.joint_torques),
-                                ("euler_desired", command.euler_desired)):
+            for name, value in (
+                ("q", state.q),
+                ("qd", state.qd),
+                ("thrusts", command.thrusts),
+                ("joint_torques", command.joint_torques),
+                ("euler_desired", command.euler_desired),
+            ):
                 log[name].append(value)
         if k == periods:
             break
@@ -78,10 +82,13 @@ def _close_loop(scenario, controller, plant: Plant) -> dict[str, np.ndarray]:
 
 def _agree(ours: dict[str, np.ndarray], result, tol: float = TOL) -> None:
     assert result.status == "completed"
-    for name, theirs in (("q", result.q), ("qd", result.qd),
-                         ("thrusts", result.rotor_thrusts),
-                         ("joint_torques", result.joint_torques),
-                         ("euler_desired", result.euler_desired)):
+    for name, theirs in (
+        ("q", result.q),
+        ("qd", result.qd),
+        ("thrusts", result.rotor_thrusts),
+        ("joint_torques", result.joint_torques),
+        ("euler_desired", result.euler_desired),
+    ):
         assert ours[name].shape == theirs.shape, name
         err = np.abs(ours[name] - theirs).max() if theirs.size else 0.0
         assert err <= tol * max(1.0, float(np.abs(theirs).max(initial=0.0))), (name, err)
@@ -92,10 +99,16 @@ def _agree(ours: dict[str, np.ndarray], result, tol: float = TOL) -> None:
 #: the full law, whose memory (its q̈ estimate) the loop carries in ControllerMemory.law.
 CASES = {
     "swarm-physical": ("swarm", {"duration": 0.5}, 6),
-    "example1-paper": ("example1", {"control.rate": 1e5, "duration": 0.01,
-                                    "output.sample_dt": 0.002}, None),
-    "example1-full-law": ("example1", {"control.rate": 1e5, "duration": 0.01,
-                                       "output.sample_dt": 0.002, "control.law": "full"}, None),
+    "example1-paper": (
+        "example1",
+        {"control.rate": 1e5, "duration": 0.01, "output.sample_dt": 0.002},
+        None,
+    ),
+    "example1-full-law": (
+        "example1",
+        {"control.rate": 1e5, "duration": 0.01, "output.sample_dt": 0.002, "control.law": "full"},
+        None,
+    ),
 }
 
 
@@ -148,8 +161,9 @@ def test_the_interface_shapes_and_memory(runs) -> None:
     assert command.euler_desired.shape == (n, 3) and command.generalized_force.shape == (n, k)
     assert command.saturated.shape == (n, 4) and command.joint_saturated.shape == (n, p)
     # the filter starts at rest on φ_d: one sample later it has not moved
-    np.testing.assert_allclose(command.memory_next.euler_filter, memory.euler_filter,
-                               rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        command.memory_next.euler_filter, memory.euler_filter, rtol=0, atol=1e-12
+    )
     # the call is pure: the same inputs give the same command, the memory is not mutated
     before = memory.law.copy()
     again = controller(0.0, state.q, state.qd, memory)
@@ -171,7 +185,8 @@ def test_controller_for_rate_and_refusals(runs) -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         continuous = quadmanip.load_scenario(
-            "example1", overrides={"duration": 0.01, "output.sample_dt": 0.002})
+            "example1", overrides={"duration": 0.01, "output.sample_dt": 0.002}
+        )
         with pytest.raises(QuadmanipInputError, match="continuous"):
             quadmanip.controller_for(continuous)
         with pytest.raises(QuadmanipInputError, match="rate must be a number > 0"):
@@ -183,8 +198,9 @@ def test_controller_for_rate_and_refusals(runs) -> None:
         a = sampled(0.0, state.q, state.qd, sampled.initial_memory(state.q, state.qd))
         b = by_rate(0.0, state.q, state.qd, by_rate.initial_memory(state.q, state.qd))
         np.testing.assert_array_equal(a.thrusts, b.thrusts)
-        faulty = quadmanip.load_scenario("swarm", agents=3, overrides={
-            "faults.wind.velocity": [1.0, 0.0, 0.0]})
+        faulty = quadmanip.load_scenario(
+            "swarm", agents=3, overrides={"faults.wind.velocity": [1.0, 0.0, 0.0]}
+        )
     with pytest.raises(QuadmanipInputError, match="faults"):
         quadmanip.controller_for(faulty)
 
@@ -194,8 +210,11 @@ def test_summary_json_says_which_backend_ran(runs, tmp_path) -> None:
     assert summarize(fast)["backend"] == "compiled"
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        vm = quadmanip.simulate(quadmanip.load_scenario(
-            "swarm", agents=3, overrides={"duration": 0.1, "solver.backend": "casadi-vm"}))
+        vm = quadmanip.simulate(
+            quadmanip.load_scenario(
+                "swarm", agents=3, overrides={"duration": 0.1, "solver.backend": "casadi-vm"}
+            )
+        )
     assert vm.extra["backend"] == "casadi-vm"
     quadmanip.write_run(vm, tmp_path / "vm", figures=False)
     summary = json.loads((tmp_path / "vm" / "summary.json").read_text("utf-8"))

@@ -77,8 +77,9 @@ def _comparable(frame):
 def client():
     from distributed import Client, LocalCluster
 
-    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                           dashboard_address=None)
+    cluster = LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    )
     dask_client = Client(cluster)
     yield dask_client
     dask_client.close()
@@ -101,18 +102,41 @@ def test_small_sweep_table_has_one_row_per_run(small):
     assert len(_row_files(out)) == 8
     assert list(table["run_id"]) == [r.run_id for r in spec.runs]  # run order
     assert table["run_id"].is_unique
-    for column in ["run_id", "index", "repetition", "seed", "graph.weight",
-                   "velocity_graph.weight", "avoidance.safe_distance", "status", "message",
-                   "min_pair_distance", "formation_error_final", "formation_time",
-                   "max_tilt_deg", "collisions", "wall_time", "run_wall_time", "events"]:
+    for column in [
+        "run_id",
+        "index",
+        "repetition",
+        "seed",
+        "graph.weight",
+        "velocity_graph.weight",
+        "avoidance.safe_distance",
+        "status",
+        "message",
+        "min_pair_distance",
+        "formation_error_final",
+        "formation_time",
+        "max_tilt_deg",
+        "collisions",
+        "wall_time",
+        "run_wall_time",
+        "events",
+    ]:
         assert column in table.columns, column
     # The grid: 2 weights × 2 safe distances × 2 repetitions, the linked weight follows.
-    got = sorted(zip(table["graph.weight"], table["avoidance.safe_distance"],
-                     table["repetition"], strict=True))
+    got = sorted(
+        zip(
+            table["graph.weight"],
+            table["avoidance.safe_distance"],
+            table["repetition"],
+            strict=True,
+        )
+    )
     assert got == sorted((w, r, k) for w in (0.25, 0.5) for r in (2.0, 9.0) for k in (0, 1))
     assert (table["velocity_graph.weight"] == table["graph.weight"]).all()
-    seeds = [int(np.random.SeedSequence(7, spawn_key=(i,)).generate_state(1, np.uint32)[0])
-             for i in range(8)]
+    seeds = [
+        int(np.random.SeedSequence(7, spawn_key=(i,)).generate_state(1, np.uint32)[0])
+        for i in range(8)
+    ]
     assert list(table["seed"]) == seeds
 
 
@@ -138,8 +162,9 @@ def test_repetitions_jitter_the_starts(small):
 
 def test_same_seed_gives_the_same_numbers_and_resume_skips(small, client, tmp_path):
     spec, out, _ = small
-    again = run_sweep(parse_sweep(SMALL, label="small.toml"), tmp_path, client=client,
-                      progress=False)
+    again = run_sweep(
+        parse_sweep(SMALL, label="small.toml"), tmp_path, client=client, progress=False
+    )
     assert again.ran == 8
     pd.testing.assert_frame_equal(_comparable(read_table(out)), _comparable(read_table(tmp_path)))
 
@@ -157,8 +182,13 @@ def test_sweep_plot_writes_heatmap_and_lines(small, tmp_path):
     _, out, _ = small
     heat = sweep_plot(out, x="graph.weight", y="safe_distance", metric="min_pair_distance")
     assert heat == out / "sweep_min_pair_distance.png"
-    status = sweep_plot(out, x="graph.weight", y="avoidance.safe_distance", metric="status",
-                        out=tmp_path / "status.png")
+    status = sweep_plot(
+        out,
+        x="graph.weight",
+        y="avoidance.safe_distance",
+        metric="status",
+        out=tmp_path / "status.png",
+    )
     # "weight" names graph.weight (its linked velocity_graph.weight is the same axis).
     assert sweep_plot(out, x="weight", metric="status", out=tmp_path / "w.png").is_file()
     with pytest.raises(QuadmanipInputError, match="not a column of the sweep table"):
@@ -173,8 +203,7 @@ def test_sweep_plot_writes_heatmap_and_lines(small, tmp_path):
 def test_step_and_wall_budgets_stop_a_run_as_a_row():
     spec = parse_sweep(SMALL, label="small.toml")
     run = spec.runs[0]  # a valid point
-    common = {"base_kind": spec.base_kind, "base_ref": spec.base_ref,
-              "base_text": spec.base_text}
+    common = {"base_kind": spec.base_kind, "base_ref": spec.base_ref, "base_text": spec.base_text}
     stalled = run_one(RunTask(run=run, max_steps=400, **common))["row"]
     assert stalled["status"] == "stalled"
     assert stalled["message"].startswith("stopped after max_steps = 400 solver steps at t = ")
@@ -250,8 +279,14 @@ def test_killed_sweep_resumes_to_the_clean_table(client, tmp_path):
     out = tmp_path / "killed"
     env = {**os.environ, "PYTHONWARNINGS": "ignore"}
     command = _cli("sweep", str(sweep_file), "--out", str(out), "--workers", "2", "--quiet")
-    proc = subprocess.Popen(command, cwd=ROOT, env=env, start_new_session=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    proc = subprocess.Popen(
+        command,
+        cwd=ROOT,
+        env=env,
+        start_new_session=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+    )
     deadline = time.monotonic() + 60
     try:
         while not _row_files(out):
@@ -264,8 +299,9 @@ def test_killed_sweep_resumes_to_the_clean_table(client, tmp_path):
     done = len(_row_files(out))
     assert 1 <= done < len(spec.runs), "the kill came too late to interrupt anything"
 
-    resumed = subprocess.run(command, cwd=ROOT, env=env, capture_output=True, text=True,
-                             timeout=120)
+    resumed = subprocess.run(
+        command, cwd=ROOT, env=env, capture_output=True, text=True, timeout=120
+    )
     assert resumed.returncode == 0, resumed.stderr
     assert f"{done} already done" in resumed.stdout
 

@@ -61,7 +61,7 @@ def _axes(text: str) -> str:
     return GOOD[:AXES_START] + "[axes]\n" + text + GOOD[AXES_END:]
 
 
-SEED, RANGE, RANDOM = "seed = 3", "range = [6.0, 8.0, 2]", 'low = 1.5, high = 2.5, count = 2'
+SEED, RANGE, RANDOM = "seed = 3", "range = [6.0, 8.0, 2]", "low = 1.5, high = 2.5, count = 2"
 VALUES, ALSO = "values = [0.25, 0.5]", 'also = ["velocity_graph.weight"]'
 LOG, JITTER, COUNT = "logrange = [0.02, 0.1, 2]", "position_jitter = 0.05", "count = 2\n"
 
@@ -74,8 +74,10 @@ CORPUS: dict[str, str] = {
     "name a number": _m('name = "corpus"', "name = 5"),
     "name empty": _m('name = "corpus"', 'name = ""'),
     "strict a string": _m("strict = false", 'strict = "yes"'),
-    **{f"seed {v}": _m(SEED, f"seed = {v}") for v in
-       ("nan", "inf", "-1", "1e308", "3.5", '"3"', "{ a = 1 }", "[3]", "1" + "0" * 30)},
+    **{
+        f"seed {v}": _m(SEED, f"seed = {v}")
+        for v in ("nan", "inf", "-1", "1e308", "3.5", '"3"', "{ a = 1 }", "[3]", "1" + "0" * 30)
+    },
     "override nan": _m("duration = 0.5", "duration = nan"),
     "override inf": _m("duration = 0.5", "duration = inf"),
     "override a table": _m("duration = 0.5", "duration = { a = 1 }"),
@@ -124,29 +126,54 @@ CORPUS: dict[str, str] = {
     "random kind a table": _m('random = "uniform"', "random = { a = 1 }"),
     "zip wrong lengths": _m(LOG, "logrange = [0.02, 0.1, 3]"),
     "zip a number": _m('zip = "z" }\n"control', 'zip = 1 }\n"control'),
-    "grid of 1e12 runs": _axes("".join(
-        f'"{path}" = {{ range = [0.1, 1.0, 1000] }}\n' for path in (
-            "graph.weight", "avoidance.detection_radius", "avoidance.safe_distance",
-            "control.filter_time_constant"))),
-    **{f"repetitions count {v}": _m(COUNT, f"count = {v}\n") for v in
-       ("0", "-1", "nan", "inf", "1e308", '"2"', "{ a = 1 }", "1000000000000")},
-    **{f"jitter {v}": _m(JITTER, f"position_jitter = {v}") for v in
-       ("nan", "inf", "-1", '"x"', "[0.1, 0.1]", "[0.1, 0.1, 0.1, 0.1]", "{ a = 1 }",
-        "[0.1, nan, 0.1]")},
+    "grid of 1e12 runs": _axes(
+        "".join(
+            f'"{path}" = {{ range = [0.1, 1.0, 1000] }}\n'
+            for path in (
+                "graph.weight",
+                "avoidance.detection_radius",
+                "avoidance.safe_distance",
+                "control.filter_time_constant",
+            )
+        )
+    ),
+    **{
+        f"repetitions count {v}": _m(COUNT, f"count = {v}\n")
+        for v in ("0", "-1", "nan", "inf", "1e308", '"2"', "{ a = 1 }", "1000000000000")
+    },
+    **{
+        f"jitter {v}": _m(JITTER, f"position_jitter = {v}")
+        for v in (
+            "nan",
+            "inf",
+            "-1",
+            '"x"',
+            "[0.1, 0.1]",
+            "[0.1, 0.1, 0.1, 0.1]",
+            "{ a = 1 }",
+            "[0.1, nan, 0.1]",
+        )
+    },
     "repetitions a number": _top("repetitions = 3", REPS),
     "repetitions unknown key": _m(COUNT, "counts = 2\n"),
-    **{f"workers {v}": _m("workers = 2", f"workers = {v}") for v in
-       ("0", "-1", "1e308", '"2"', "100000", "nan")},
-    **{f"run_timeout {v}": _m("run_timeout = 60.0", f"run_timeout = {v}") for v in
-       ("0", "-1", "nan", "inf", '"x"', "{ a = 1 }")},
-    **{f"max_steps {v}": _m("max_steps = 50000", f"max_steps = {v}") for v in
-       ("0", "-1", "1e308", "nan")},
+    **{
+        f"workers {v}": _m("workers = 2", f"workers = {v}")
+        for v in ("0", "-1", "1e308", '"2"', "100000", "nan")
+    },
+    **{
+        f"run_timeout {v}": _m("run_timeout = 60.0", f"run_timeout = {v}")
+        for v in ("0", "-1", "nan", "inf", '"x"', "{ a = 1 }")
+    },
+    **{
+        f"max_steps {v}": _m("max_steps = 50000", f"max_steps = {v}")
+        for v in ("0", "-1", "1e308", "nan")
+    },
     "dashboard a number": _m("max_steps = 50000", "max_steps = 50000\ndashboard = 5"),
     "scheduler a number": _m("max_steps = 50000", "max_steps = 50000\nscheduler = 5"),
     "execution unknown key": _m("workers = 2", "workerz = 2"),
-    "execution a string": _top('execution = "x"',
-                               "[execution]\nworkers = 2\nrun_timeout = 60.0\n"
-                               "max_steps = 50000\n"),
+    "execution a string": _top(
+        'execution = "x"', "[execution]\nworkers = 2\nrun_timeout = 60.0\nmax_steps = 50000\n"
+    ),
     "trajectories a string": _m("trajectories = false", 'trajectories = "yes"'),
     "trajectories 1": _m("trajectories = false", "trajectories = 1"),
     "output unknown key": _m("trajectories = false", "trajectory = true"),
@@ -164,6 +191,7 @@ CORPUS: dict[str, str] = {
 @pytest.fixture
 def no_cluster(monkeypatch):
     """Fail the test if a sweep gets as far as running anything."""
+
     def refuse(*args, **kwargs):
         raise AssertionError("a refused sweep reached the cluster")
 
@@ -197,13 +225,29 @@ def test_each_mutation_is_refused(tmp_path, capsys, no_cluster, case) -> None:
 
 def test_the_worst_cases_from_a_real_process(tmp_path) -> None:
     """No traceback reaches stderr, whatever the Python recursion limit does."""
-    for case in ("arrays nested 800", "headers nested 1000", "key with a carriage return",
-                 "grid of 1e12 runs"):
+    for case in (
+        "arrays nested 800",
+        "headers nested 1000",
+        "key with a carriage return",
+        "grid of 1e12 runs",
+    ):
         path = tmp_path / "sweep.toml"
         path.write_text(CORPUS[case])
         proc = subprocess.run(
-            [sys.executable, "-m", "quadmanip.cli", "sweep", str(path), "--out",
-             str(tmp_path / "out")], capture_output=True, text=True, timeout=120, cwd=ROOT)
+            [
+                sys.executable,
+                "-m",
+                "quadmanip.cli",
+                "sweep",
+                str(path),
+                "--out",
+                str(tmp_path / "out"),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=120,
+            cwd=ROOT,
+        )
         assert proc.returncode == 2, proc.stderr
         assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr, proc.stderr
         assert not (tmp_path / "out").exists()
@@ -211,25 +255,35 @@ def test_the_worst_cases_from_a_real_process(tmp_path) -> None:
 
 # ----------------------------------------------------------------- the output folder
 def _snapshot(root: Path) -> dict[str, bytes | None]:
-    return {str(p.relative_to(root)): (p.read_bytes() if p.is_file() else None)
-            for p in sorted(root.rglob("*"))}
+    return {
+        str(p.relative_to(root)): (p.read_bytes() if p.is_file() else None)
+        for p in sorted(root.rglob("*"))
+    }
 
 
 @pytest.mark.parametrize(
     ("layout", "match"),
     [
-        ({"sweep.json": '{"name": "other", "n_runs": 3, "run_ids": ["a", "b", "c"]}',
-          "runs.parquet": "table"}, "holds another sweep ('other', 3 runs)"),
-        ({"sweep.json": '{"name": "corpus", "fingerprint": "0123", "n_runs": 1}'},
-         "holds another sweep ('corpus', 1 run) (the sweep file changed since)"),
+        (
+            {
+                "sweep.json": '{"name": "other", "n_runs": 3, "run_ids": ["a", "b", "c"]}',
+                "runs.parquet": "table",
+            },
+            "holds another sweep ('other', 3 runs)",
+        ),
+        (
+            {"sweep.json": '{"name": "corpus", "fingerprint": "0123", "n_runs": 1}'},
+            "holds another sweep ('corpus', 1 run) (the sweep file changed since)",
+        ),
         ({"sweep.json": "{not json"}, "sweep.json cannot be read"),
         ({"runs.parquet": "table"}, "holds sweep results but no sweep.json"),
         ({"runs/abc.json": "{}"}, "holds sweep results but no sweep.json"),
     ],
     ids=["other sweep", "edited sweep", "broken manifest", "table only", "rows only"],
 )
-def test_another_sweeps_folder_is_refused_and_left_alone(tmp_path, capsys, no_cluster,
-                                                         layout, match) -> None:
+def test_another_sweeps_folder_is_refused_and_left_alone(
+    tmp_path, capsys, no_cluster, layout, match
+) -> None:
     out = tmp_path / "out"
     for name, text in layout.items():
         (out / name).parent.mkdir(parents=True, exist_ok=True)
@@ -242,14 +296,20 @@ def test_another_sweeps_folder_is_refused_and_left_alone(tmp_path, capsys, no_cl
     with pytest.raises(AssertionError, match="reached the cluster"):  # --overwrite: allowed
         _sweep(tmp_path, capsys, GOOD, "--overwrite")
     assert json.loads((out / "sweep.json").read_text())["name"] == "corpus"
-    assert all((out / name).read_text() == text for name, text in layout.items()
-               if name.startswith("runs/"))  # row files are kept (the table is replaced)
+    assert all(
+        (out / name).read_text() == text
+        for name, text in layout.items()
+        if name.startswith("runs/")
+    )  # row files are kept (the table is replaced)
 
 
-@pytest.mark.parametrize(("name", "folder"), [("runs", False), ("trajectories", False),
-                                              ("runs.parquet", True), ("sweep.json", True)])
-def test_something_in_the_way_is_refused_even_with_overwrite(tmp_path, capsys, no_cluster,
-                                                             name, folder) -> None:
+@pytest.mark.parametrize(
+    ("name", "folder"),
+    [("runs", False), ("trajectories", False), ("runs.parquet", True), ("sweep.json", True)],
+)
+def test_something_in_the_way_is_refused_even_with_overwrite(
+    tmp_path, capsys, no_cluster, name, folder
+) -> None:
     out = tmp_path / "out"
     out.mkdir()
     if folder:
@@ -281,16 +341,26 @@ def test_sweep_plot_checks_its_output_before_drawing(tmp_path, capsys) -> None:
     pytest.importorskip("pyarrow")
     folder = tmp_path / "sweep"
     folder.mkdir()
-    pd.DataFrame({"run_id": ["a", "b"], "index": [0, 1], "graph.weight": [0.25, 0.5],
-                  "status": ["completed", "completed"], "message": ["", ""],
-                  "formation_time": [3.0, 2.0]}).to_parquet(folder / "runs.parquet")
-    (folder / "sweep.json").write_text(json.dumps(
-        {"name": "fake", "axes": [{"path": "graph.weight", "also": [], "zip": None}]}))
+    pd.DataFrame(
+        {
+            "run_id": ["a", "b"],
+            "index": [0, 1],
+            "graph.weight": [0.25, 0.5],
+            "status": ["completed", "completed"],
+            "message": ["", ""],
+            "formation_time": [3.0, 2.0],
+        }
+    ).to_parquet(folder / "runs.parquet")
+    (folder / "sweep.json").write_text(
+        json.dumps({"name": "fake", "axes": [{"path": "graph.weight", "also": [], "zip": None}]})
+    )
     blocker = tmp_path / "notes.txt"
     blocker.write_text("mine")
     argv = ["sweep-plot", str(folder), "--x", "graph.weight", "--metric", "formation_time"]
-    for out, match in ((blocker / "plot.png", "notes.txt is a file, so no folder"),
-                       (folder, "is a folder; give --out a file name")):
+    for out, match in (
+        (blocker / "plot.png", "notes.txt is a file, so no folder"),
+        (folder, "is a folder; give --out a file name"),
+    ):
         assert main([*argv, "--out", str(out)]) == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and match in err, err

@@ -80,6 +80,12 @@ def attitude_torque(
     u_τ = coupling + G2 + M22 φ̈_r + C22 φ̇_r − K_φ s_φ, coupling = C21 ṗ + C23 α̇ [+ M21 p̈ + M23 α̈].
     """
     return sliding_torque(
-        coupling=coupling, gravity=gravity, inertia=inertia, coriolis=coriolis,
-        ref_rate=ref_rate, ref_acc=ref_acc, sliding=sliding, gain=k_phi,
+        coupling=coupling,
+        gravity=gravity,
+        inertia=inertia,
+        coriolis=coriolis,
+        ref_rate=ref_rate,
+        ref_acc=ref_acc,
+        sliding=sliding,
+        gain=k_phi,
     )

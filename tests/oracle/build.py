@@ -31,9 +31,19 @@ from quadmanip.sim.setup import (
 )
 
 __all__ = [
-    "PRESETS", "SampledRateWarning", "build_team", "check_control_rate", "fastest_loop_rate",
-    "graph_from", "initial_conditions", "loop_rate", "per_joint", "robot_for", "robot_spec",
-    "team_parameters", "warn_if_rate_too_slow",
+    "PRESETS",
+    "SampledRateWarning",
+    "build_team",
+    "check_control_rate",
+    "fastest_loop_rate",
+    "graph_from",
+    "initial_conditions",
+    "loop_rate",
+    "per_joint",
+    "robot_for",
+    "robot_spec",
+    "team_parameters",
+    "warn_if_rate_too_slow",
 ]
 
 
@@ -44,8 +54,10 @@ REFERENCE_LAWS = ("simplified", "full")
 def reference_path_obstacle(law: str) -> str | None:
     """Why the numpy oracle cannot run control law ``law`` (None: it can)."""
     if law not in REFERENCE_LAWS:
-        return (f"control.law = '{law}' (the reference path implements only "
-                f"{' and '.join(repr(name) for name in REFERENCE_LAWS)})")
+        return (
+            f"control.law = '{law}' (the reference path implements only "
+            f"{' and '.join(repr(name) for name in REFERENCE_LAWS)})"
+        )
     return None
 
 
@@ -64,10 +76,12 @@ def graph_from(cfg: GraphConfig, positions: np.ndarray) -> Graph:
 def build_team(scenario: Scenario) -> tuple[Team, np.ndarray, np.ndarray, Graph]:
     """The team, its initial state (n, width), the offsets δ and the position graph A."""
     reason = reference_path_obstacle(scenario.control.law) or (
-        filter_obstacle(scenario.avoidance.kind) if scenario.avoidance.enabled else None)
+        filter_obstacle(scenario.avoidance.kind) if scenario.avoidance.enabled else None
+    )
     if reason is not None:  # a part only the fast path implements, where that cannot run
         raise QuadmanipInputError(
-            f"solver.backend: the reference path cannot run this scenario: {reason}")
+            f"solver.backend: the reference path cannot run this scenario: {reason}"
+        )
     spec = robot_spec(scenario)
     robot = robot_for(spec)
     p = spec.n_joints

@@ -71,7 +71,11 @@ class FaultyController(DistributedController):
     context: _Context | None = None
 
     def desired_force(
-        self, t: float, q: np.ndarray, qd: np.ndarray, terms: tuple[np.ndarray, ...],
+        self,
+        t: float,
+        q: np.ndarray,
+        qd: np.ndarray,
+        terms: tuple[np.ndarray, ...],
         acc: np.ndarray | None = None,
     ) -> np.ndarray:
         ctx = self.context
@@ -84,8 +88,11 @@ class FaultyController(DistributedController):
             coupling = coupling + np.einsum("nij,nj->ni", mass[:, p_, 3:], acc[:, 3:])
         positions, velocities = q[:, p_], qd[:, p_]
         ph = ctx.phase
-        grad = (self.fault.avoidance(positions, ph) if self.avoidance is not None
-                else np.zeros_like(positions))
+        grad = (
+            self.fault.avoidance(positions, ph)
+            if self.avoidance is not None
+            else np.zeros_like(positions)
+        )
         scale = self.soft_start(t)
         rel = positions - self.offsets
         if ctx.received_positions is None:
@@ -96,7 +103,8 @@ class FaultyController(DistributedController):
             rel_hat = ctx.received_positions - self.offsets[None, :, :]  # (i, j, 3)
             consensus = np.einsum("ij,ijk->ik", ph.adjacency, rel[:, None, :] - rel_hat)
             vel_consensus = np.einsum(
-                "ij,ijk->ik", ph.velocity_adjacency,
+                "ij,ijk->ik",
+                ph.velocity_adjacency,
                 velocities[:, None, :] - ctx.received_velocities,
             )
         consensus = scale * consensus
@@ -105,8 +113,12 @@ class FaultyController(DistributedController):
                 positions[ph.hover] - ph.hold[ph.hover]
             )
         return position_force(
-            coupling=coupling, gravity=grav[:, p_], avoidance_gradient=grad,
-            consensus=consensus, velocity_consensus=vel_consensus, velocities=velocities,
+            coupling=coupling,
+            gravity=grav[:, p_],
+            avoidance_gradient=grad,
+            consensus=consensus,
+            velocity_consensus=vel_consensus,
+            velocities=velocities,
             k_p=self.gains.k_p,
         )
 
@@ -142,8 +154,9 @@ class FaultModel:
         self.timeline = Timeline(self.config)
         if self.config.drop_probability > 0.0:
             self._drops = Drops(self.seed, self.config.drop_probability, self.n)
-        self._exchange = exchange_for((self.n, self.n), self.delay, self.message_rate,
-                                      self.sampled, self._drops)
+        self._exchange = exchange_for(
+            (self.n, self.n), self.delay, self.message_rate, self.sampled, self._drops
+        )
 
     @property
     def log(self) -> list[dict[str, Any]]:
@@ -218,10 +231,15 @@ class FaultModel:
             b[i, :] = b[:, i] = 0.0
         ga, gb = Graph(a), Graph(b)
         phase = _Phase(
-            adjacency=np.asarray(ga.adjacency), velocity_adjacency=np.asarray(gb.adjacency),
-            laplacian=np.asarray(ga.laplacian), velocity_laplacian=np.asarray(gb.laplacian),
-            arm=(np.asarray(ga.adjacency) > 0).astype(float), hover=hover, fall=fall,
-            hold=hold, hold_gain=self.graph_a.sum(axis=1),
+            adjacency=np.asarray(ga.adjacency),
+            velocity_adjacency=np.asarray(gb.adjacency),
+            laplacian=np.asarray(ga.laplacian),
+            velocity_laplacian=np.asarray(gb.laplacian),
+            arm=(np.asarray(ga.adjacency) > 0).astype(float),
+            hover=hover,
+            fall=fall,
+            hold=hold,
+            hold_gain=self.graph_a.sum(axis=1),
         )
         self._phases[key] = phase
         return phase
@@ -309,8 +327,14 @@ class FaultModel:
 
     # ------------------------------------------------------------- the loop
     def control(
-        self, team: Any, t: float, x: np.ndarray, terms: tuple[np.ndarray, ...],
-        euler_memory: np.ndarray | None, memory_time: float, acc: np.ndarray | None,
+        self,
+        team: Any,
+        t: float,
+        x: np.ndarray,
+        terms: tuple[np.ndarray, ...],
+        euler_memory: np.ndarray | None,
+        memory_time: float,
+        acc: np.ndarray | None,
     ) -> Any:
         """Team.control under faults: sensed state, faulty messages, failed agents."""
         from oracle.team import Signals
@@ -368,8 +392,16 @@ class FaultModel:
 
     def report(self, result: Any) -> dict[str, Any]:
         """What the faults did in this run (stored in ``result.extra["faults"]``)."""
-        return fault_report(result, self.seed, self.timeline, self._drops, self.links,
-                            self.message_rate, self.wind, self.external_force)
+        return fault_report(
+            result,
+            self.seed,
+            self.timeline,
+            self._drops,
+            self.links,
+            self.message_rate,
+            self.wind,
+            self.external_force,
+        )
 
 
 def attach_faults(team: Any, scenario: Any, graph_a: Graph, graph_b: Graph) -> FaultModel | None:
@@ -382,31 +414,45 @@ def attach_faults(team: Any, scenario: Any, graph_a: Graph, graph_b: Graph) -> F
     n = team.n
     a = np.asarray(graph_a.adjacency)
     b = np.asarray(graph_b.adjacency)
-    check_edge_losses(cfg, lambda i, j: bool(a[i, j] > 0.0), lambda i, j: bool(b[i, j] > 0.0),
-                      lambda: graph_a.edges)
+    check_edge_losses(
+        cfg,
+        lambda i, j: bool(a[i, j] > 0.0),
+        lambda i, j: bool(b[i, j] > 0.0),
+        lambda: graph_a.edges,
+    )
     sampled = scenario.control.rate is not None
     if cfg.actuators.active:
         lim = team.actuators.rotor_limits
-        low, high, torque = actuator_limits(cfg, lim.low, lim.high,
-                                            team.actuators.joint_torque_limit)
+        low, high, torque = actuator_limits(
+            cfg, lim.low, lim.high, team.actuators.joint_torque_limit
+        )
         team.actuators = dataclasses.replace(
             team.actuators, rotor_limits=RotorLimits(low, high), joint_torque_limit=torque
         )
     s = cfg.sensing
     noise = None
     if cfg.noise_active:
-        noise = SensingNoise(seed, n, s.position_noise, s.attitude_noise, s.velocity_noise,
-                             s.noise_rate)
+        noise = SensingNoise(
+            seed, n, s.position_noise, s.attitude_noise, s.velocity_noise, s.noise_rate
+        )
     wind = make_disturbance(cfg, seed)  # the wind, another registered disturbance, or None
-    drag = (drag_coefficients(team.robot.body_names, cfg.wind.drag) if wind is not None
-            else None)
+    drag = drag_coefficients(team.robot.body_names, cfg.wind.drag) if wind is not None else None
     model = FaultModel(
-        config=cfg, seed=seed, n=n, n_dof=team.n_dof, sampled=sampled,
+        config=cfg,
+        seed=seed,
+        n=n,
+        n_dof=team.n_dof,
+        sampled=sampled,
         message_rate=float(scenario.control.rate) if sampled else float(cfg.message_rate),
-        base=team.controller, graph_a=a, graph_b=b,
+        base=team.controller,
+        graph_a=a,
+        graph_b=b,
         detection_radius=float(scenario.avoidance.detection_radius),
         safe_distance=float(scenario.avoidance.safe_distance),
-        robot=team.robot, noise=noise, wind=wind, drag=drag,
+        robot=team.robot,
+        noise=noise,
+        wind=wind,
+        drag=drag,
     )
     team.faults = model
     return model

@@ -65,8 +65,14 @@ class Log:
     def trim(self) -> None:
         """Cut every series to the shortest (a signal may land between two appends)."""
         series: list[list[Any]] = [
-            self.time, self.state, self.euler_desired, self.rotor_thrusts,
-            self.joint_torques, self.joint_targets, self.saturated, self.joint_saturated,
+            self.time,
+            self.state,
+            self.euler_desired,
+            self.rotor_thrusts,
+            self.joint_torques,
+            self.joint_targets,
+            self.saturated,
+            self.joint_saturated,
         ]
         n = min(len(v) for v in series)
         for v in series:

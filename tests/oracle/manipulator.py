@@ -33,8 +33,14 @@ def arm_torque(
     Σ_{j ∈ N(i)} s_α,j.
     """
     own = sliding_torque(
-        coupling=coupling, gravity=gravity, inertia=inertia, coriolis=coriolis,
-        ref_rate=ref_rate, ref_acc=ref_acc, sliding=sliding, gain=k1,
+        coupling=coupling,
+        gravity=gravity,
+        inertia=inertia,
+        coriolis=coriolis,
+        ref_rate=ref_rate,
+        ref_acc=ref_acc,
+        sliding=sliding,
+        gain=k1,
     )
     return own + k2 * (neighbours @ sliding)
 

@@ -54,9 +54,7 @@ class DistributedController:
         if acc is not None:
             coupling = coupling + np.einsum("nij,nj->ni", mass[:, p_, 3:], acc[:, 3:])
         positions, velocities = q[:, p_], qd[:, p_]
-        grad = (
-            self.avoidance(positions) if self.avoidance is not None else np.zeros_like(positions)
-        )
+        grad = self.avoidance(positions) if self.avoidance is not None else np.zeros_like(positions)
         scale = self.soft_start(t)
         return position_force(
             coupling=coupling,

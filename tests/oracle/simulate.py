@@ -27,15 +27,29 @@ def simulate_reference(scenario: Scenario, progress: Progress | None = None) -> 
     ctl, solver = scenario.control, scenario.solver
     if ctl.rate is None:
         log = run_continuous(
-            team, x0, scenario.duration, scenario.output.sample_dt, monitor,
-            method=solver.method, rtol=solver.rtol, atol=solver.atol,
-            max_step=solver.max_step, fixed_dt=solver.dt, progress=progress,
+            team,
+            x0,
+            scenario.duration,
+            scenario.output.sample_dt,
+            monitor,
+            method=solver.method,
+            rtol=solver.rtol,
+            atol=solver.atol,
+            max_step=solver.max_step,
+            fixed_dt=solver.dt,
+            progress=progress,
         )
     else:
         check_control_rate(team, ctl.rate)
         log = run_sampled(
-            team, x0, scenario.duration, ctl.rate, scenario.output.sample_dt, monitor,
-            plant_dt=solver.dt, use_desired_rate=ctl.desired_rate == "filtered",
+            team,
+            x0,
+            scenario.duration,
+            ctl.rate,
+            scenario.output.sample_dt,
+            monitor,
+            plant_dt=solver.dt,
+            use_desired_rate=ctl.desired_rate == "filtered",
             progress=progress,
         )
     k = team.n_dof

@@ -26,26 +26,41 @@ LOOPS = ["filtered", "unfiltered", "sampled"]
 RTOL = 1e-9
 
 
-def _overrides(preset: str, law: str, loop: str, feedforward: bool, ramp: bool,
-               limits: bool, soft_start: bool) -> dict:
-    out: dict = {"control.law": law, "control.attitude_feedforward": feedforward,
-                 "joint_reference.switch_time": 0.5,
-                 "joint_reference.shape": "ramp" if ramp else "step",
-                 "joint_reference.ramp_duration": 1.0,
-                 "control.consensus_soft_start": 2.0 if soft_start else 0.0,
-                 "control.desired_rate": "zero" if loop == "unfiltered" else "filtered"}
+def _overrides(
+    preset: str, law: str, loop: str, feedforward: bool, ramp: bool, limits: bool, soft_start: bool
+) -> dict:
+    out: dict = {
+        "control.law": law,
+        "control.attitude_feedforward": feedforward,
+        "joint_reference.switch_time": 0.5,
+        "joint_reference.shape": "ramp" if ramp else "step",
+        "joint_reference.ramp_duration": 1.0,
+        "control.consensus_soft_start": 2.0 if soft_start else 0.0,
+        "control.desired_rate": "zero" if loop == "unfiltered" else "filtered",
+    }
     if loop == "sampled":
         out["control.rate"] = 500.0
     if preset == "three-joint":
-        out.update({"robot.preset": "three-joint", "gains.k_alpha1": [5.0] * 3,
-                    "gains.k_alpha2": [2.0] * 3, "gains.lambda_alpha": [10.0] * 3})
+        out.update(
+            {
+                "robot.preset": "three-joint",
+                "gains.k_alpha1": [5.0] * 3,
+                "gains.k_alpha2": [2.0] * 3,
+                "gains.lambda_alpha": [10.0] * 3,
+            }
+        )
         out.update({f"agents.{i}.joint_target": [0.1, -0.2, 0.3] for i in range(4)})
     else:
-        out.update({"robot.preset": "physical" if preset == "physical" else "paper",
-                    "robot.component": preset == "paper+component"})
+        out.update(
+            {
+                "robot.preset": "physical" if preset == "physical" else "paper",
+                "robot.component": preset == "paper+component",
+            }
+        )
     if limits:
-        out.update({"robot.thrust_min": 0.5, "robot.thrust_max": 6.0,
-                    "robot.joint_torque_limit": 0.3})
+        out.update(
+            {"robot.thrust_min": 0.5, "robot.thrust_max": 6.0, "robot.joint_torque_limit": 0.3}
+        )
     return out
 
 
@@ -78,15 +93,24 @@ def _close(got: np.ndarray, want: np.ndarray, what: str) -> None:
     assert err <= RTOL * max(1.0, np.abs(want).max()), f"{what}: {err:g}"
 
 
-@settings(max_examples=25, derandomize=True, deadline=None,
-          suppress_health_check=[HealthCheck.too_slow])
-@given(preset=st.sampled_from(PRESETS), law=st.sampled_from(["simplified", "full"]),
-       loop=st.sampled_from(LOOPS), feedforward=st.booleans(), ramp=st.booleans(),
-       limits=st.booleans(), soft_start=st.booleans(),
-       seed=st.integers(0, 2**32 - 1), scale=st.floats(0.0, 1.0),
-       t=st.floats(0.0, 3.0))
-def test_the_compiled_kernels_equal_the_oracle(preset, law, loop, feedforward, ramp, limits,
-                                               soft_start, seed, scale, t) -> None:
+@settings(
+    max_examples=25, derandomize=True, deadline=None, suppress_health_check=[HealthCheck.too_slow]
+)
+@given(
+    preset=st.sampled_from(PRESETS),
+    law=st.sampled_from(["simplified", "full"]),
+    loop=st.sampled_from(LOOPS),
+    feedforward=st.booleans(),
+    ramp=st.booleans(),
+    limits=st.booleans(),
+    soft_start=st.booleans(),
+    seed=st.integers(0, 2**32 - 1),
+    scale=st.floats(0.0, 1.0),
+    t=st.floats(0.0, 3.0),
+)
+def test_the_compiled_kernels_equal_the_oracle(
+    preset, law, loop, feedforward, ramp, limits, soft_start, seed, scale, t
+) -> None:
     oracle, compiled, x0 = teams(preset, law, loop, feedforward, ramp, limits, soft_start)
     k = oracle.n_dof
     x = _state(x0, k, seed, scale)

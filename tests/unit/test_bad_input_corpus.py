@@ -38,8 +38,13 @@ PER_JOINT = {"k_alpha1", "k_alpha2", "lambda_alpha", "joints", "joint_target"}
 #: Index fields bounded by the team size (documented as "in [0, n - 1]").
 BY_TEAM = {"agent", "edge", "k"}
 VALUES: dict[str, Any] = {
-    "nan": math.nan, "inf": math.inf, "-1": -1, "0": 0, "1e308": 1e308,
-    "string": "five", "table": {"a": 1.0},
+    "nan": math.nan,
+    "inf": math.inf,
+    "-1": -1,
+    "0": 0,
+    "1e308": 1e308,
+    "string": "five",
+    "table": {"a": 1.0},
 }
 
 
@@ -49,8 +54,11 @@ def dump(value: Any) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, float):
-        return "nan" if math.isnan(value) else {math.inf: "inf", -math.inf: "-inf"}.get(
-            value, repr(value))
+        return (
+            "nan"
+            if math.isnan(value)
+            else {math.inf: "inf", -math.inf: "-inf"}.get(value, repr(value))
+        )
     if isinstance(value, int):
         return str(value)
     if isinstance(value, str):
@@ -171,16 +179,21 @@ def value_at(obj: Any, path: tuple) -> Any:
 
 
 def bounds(meta: list[Any]) -> tuple[float | None, bool, float | None, bool]:
-    lo = next(((getattr(m, k), k == "ge") for m in meta for k in ("gt", "ge") if hasattr(m, k)),
-              (None, False))
-    hi = next(((getattr(m, k), k == "le") for m in meta for k in ("lt", "le") if hasattr(m, k)),
-              (None, False))
+    lo = next(
+        ((getattr(m, k), k == "ge") for m in meta for k in ("gt", "ge") if hasattr(m, k)),
+        (None, False),
+    )
+    hi = next(
+        ((getattr(m, k), k == "le") for m in meta for k in ("lt", "le") if hasattr(m, k)),
+        (None, False),
+    )
     return lo[0], lo[1], hi[0], hi[1]
 
 
 # ----------------------------------------------------------------- running check
-def check(tmp_path: Path, capsys: Any, text: str, name: str = "case.toml",
-          extra: tuple[str, ...] = ()) -> tuple[int, list[str], str]:
+def check(
+    tmp_path: Path, capsys: Any, text: str, name: str = "case.toml", extra: tuple[str, ...] = ()
+) -> tuple[int, list[str], str]:
     path = tmp_path / name
     path.write_text(text, encoding="utf-8")
     rc = main(["check", str(path), *extra])
@@ -239,11 +252,15 @@ def test_every_number_refused_or_within_bounds(tmp_path, capsys, name) -> None:
             where = f"{'.'.join(map(str, path))} = {label}"
             if rc == 0:
                 accepted += 1
-                ok = (label in ("-1", "0")  # nan, inf, 1e308, a string, a table: never valid
-                      and isinstance(value, int | float) and math.isfinite(value)
-                      and lo is not None and hi is not None
-                      and (lo <= value if lo_closed else lo < value)
-                      and (value <= hi if hi_closed else value < hi))
+                ok = (
+                    label in ("-1", "0")  # nan, inf, 1e308, a string, a table: never valid
+                    and isinstance(value, int | float)
+                    and math.isfinite(value)
+                    and lo is not None
+                    and hi is not None
+                    and (lo <= value if lo_closed else lo < value)
+                    and (value <= hi if hi_closed else value < hi)
+                )
                 loaded = value_at(load_scenario(Path(file)), path)
                 if not ok or loaded != value:
                     problems.append(f"{where}: accepted outside its bounds [{lo}, {hi}]")
@@ -275,8 +292,11 @@ def test_every_number_field_documents_its_bounds() -> None:
         if path[-1] in BY_TEAM:
             documented = "n - 1" in description
         else:
-            documented = lo is not None and hi is not None and (
-                f"{hi:g}" in description or ("2^64" in description and hi == 2**64 - 1))
+            documented = (
+                lo is not None
+                and hi is not None
+                and (f"{hi:g}" in description or ("2^64" in description and hi == 2**64 - 1))
+            )
         if not documented:
             missing.append(f"{'.'.join(map(str, path))}: [{lo}, {hi}], {description!r}")
     for path, tp, _, kind in walk(Scenario, raw):  # vectors and lists: by their items
@@ -327,8 +347,10 @@ def test_deep_nesting_is_refused_in_one_line(tmp_path, capsys) -> None:
         cases = {
             "array": (text + f"deep = {deep_array}\n", ("deep",)),
             "inline table": (text + f"deep = {deep_table}\n", ("deep",)),
-            "in a field": (text.replace('"weight" = 0.5', f'"weight" = {deep_array}', 1),
-                           ("graph.weight", "graph")),
+            "in a field": (
+                text.replace('"weight" = 0.5', f'"weight" = {deep_array}', 1),
+                ("graph.weight", "graph"),
+            ),
             "header": (text + "[" + ".".join(["t"] * depth) + "]\nx = 1\n", ("t",)),
             "dotted key": (text + ".".join(["t"] * depth) + " = 1\n", ("t",)),
         }
@@ -340,8 +362,14 @@ def test_deep_nesting_is_refused_in_one_line(tmp_path, capsys) -> None:
     # and in --set: parsed by the same bounded reader
     (tmp_path / "ok.toml").write_text(text)
     for depth in (40, 5000):
-        rc = main(["check", str(tmp_path / "ok.toml"),
-                   "--set", f"graph.weight={'[' * depth + ']' * depth}"])
+        rc = main(
+            [
+                "check",
+                str(tmp_path / "ok.toml"),
+                "--set",
+                f"graph.weight={'[' * depth + ']' * depth}",
+            ]
+        )
         err = capsys.readouterr().err.splitlines()
         assert rc == 2 and len(err) == 1 and "graph.weight" in err[0], err
         assert "nested more than 32 levels" in err[0]

@@ -36,8 +36,10 @@ def python_blocks(path: Path) -> list[tuple[int, str]]:
         while end < len(lines) and not lines[end].strip().startswith(fence):
             end += 1
         if lang.lower() in PYTHON:
-            body = [line[len(indent):] if line.startswith(indent) else line
-                    for line in lines[k + 1 : end]]
+            body = [
+                line[len(indent) :] if line.startswith(indent) else line
+                for line in lines[k + 1 : end]
+            ]
             blocks.append((k + 1, "\n".join(body) + "\n"))
         k = end + 1
     return blocks
@@ -56,7 +58,8 @@ def test_the_extractor_finds_the_blocks(tmp_path: Path) -> None:
     doc = tmp_path / "doc.md"
     doc.write_text(
         "text\n```python\nx = 1\n```\n```text\nnot run\n```\n  ```py\n  y = 2\n  ```\n"
-        "````markdown\n```python\ninside another block\n```\n````\n", "utf-8"
+        "````markdown\n```python\ninside another block\n```\n````\n",
+        "utf-8",
     )
     assert python_blocks(doc) == [(2, "x = 1\n"), (8, "y = 2\n")]
 
@@ -67,8 +70,12 @@ def test_python_block_runs(tmp_path: Path, path: Path, line: int, code: str) -> 
     script.write_text(code, "utf-8")
     env = {**os.environ, "MPLBACKEND": "Agg"}
     done = subprocess.run(
-        [sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True,
-        timeout=600, env=env,
+        [sys.executable, str(script)],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env=env,
     )
     where = f"{path.relative_to(ROOT)}:{line}"
     assert done.returncode == 0, f"{where} fails:\n{done.stderr[-3000:]}"

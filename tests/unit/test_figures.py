@@ -46,12 +46,24 @@ def make_result(name: str, n: int = 4, spikes: bool = False, component: bool = F
         avoidance=AvoidanceConfig(detection_radius=1.2, safe_distance=0.5),
     )
     return Result(
-        time=time, q=q, qd=np.zeros_like(q), euler_desired=np.zeros((T, n, 3)),
-        rotor_thrusts=thrusts, joint_torques=np.zeros((T, n, 2)),
-        joint_targets=np.zeros((T, n, 2)), saturated=np.zeros((T, n, 4), dtype=bool),
-        status="completed", events=[], wall_time=1.0, steps=T, rhs_evaluations=T,
-        scenario=scenario, offsets=goals - goals.mean(0), position_adjacency=np.ones((n, n)),
-        detection_radius=1.2, safe_distance=0.5,
+        time=time,
+        q=q,
+        qd=np.zeros_like(q),
+        euler_desired=np.zeros((T, n, 3)),
+        rotor_thrusts=thrusts,
+        joint_torques=np.zeros((T, n, 2)),
+        joint_targets=np.zeros((T, n, 2)),
+        saturated=np.zeros((T, n, 4), dtype=bool),
+        status="completed",
+        events=[],
+        wall_time=1.0,
+        steps=T,
+        rhs_evaluations=T,
+        scenario=scenario,
+        offsets=goals - goals.mean(0),
+        position_adjacency=np.ones((n, n)),
+        detection_radius=1.2,
+        safe_distance=0.5,
     )
 
 
@@ -95,15 +107,19 @@ def test_titles_name_the_run_and_only_paper_examples_cite_the_paper() -> None:
 def test_paper_figure_numbers_follow_the_paper() -> None:
     # Sec. 5.1: Figs. 4-10 (trajectory ... thrusts); Sec. 5.2: Figs. 11-17, the snapshots
     # at t = 0 and t = 40 s first, then positions ... thrusts.
-    assert [PAPER_FIGURES["example1"][k] for k in
-            ("trajectory", "distances", "positions", "euler", "joints", "torques",
-             "thrusts")] == list(range(4, 11))
-    assert [PAPER_FIGURES["example2"][k] for k in
-            ("start_3d", "end_3d", "positions", "euler", "joints", "torques",
-             "thrusts")] == list(range(11, 18))
+    assert [
+        PAPER_FIGURES["example1"][k]
+        for k in ("trajectory", "distances", "positions", "euler", "joints", "torques", "thrusts")
+    ] == list(range(4, 11))
+    assert [
+        PAPER_FIGURES["example2"][k]
+        for k in ("start_3d", "end_3d", "positions", "euler", "joints", "torques", "thrusts")
+    ] == list(range(11, 18))
     assert PAPER_FIGURES["example2-smooth"] == PAPER_FIGURES["example2"]
-    assert all(set(numbers) <= {n.removesuffix(".png") for n in FIGURE_NAMES}
-               for numbers in PAPER_FIGURES.values())
+    assert all(
+        set(numbers) <= {n.removesuffix(".png") for n in FIGURE_NAMES}
+        for numbers in PAPER_FIGURES.values()
+    )
 
 
 def test_thrust_zoom_only_when_spikes_flatten_the_hover_level() -> None:

@@ -97,8 +97,11 @@ def test_an_in_memory_change_is_seen_once_the_index_is_cleared(cache) -> None:
 def test_a_hit_builds_no_function_writes_no_c_and_runs_nothing(cache, monkeypatch) -> None:
     first = _library()
     for module, name in [
-        (compiled, "generate_c"), (native, "generate_c"), (native, "library_source"),
-        (native, "compiler_identity"), (compiled.subprocess, "run"),
+        (compiled, "generate_c"),
+        (native, "generate_c"),
+        (native, "library_source"),
+        (native, "compiler_identity"),
+        (compiled.subprocess, "run"),
     ]:
         monkeypatch.setattr(module, name, _refuse)
     hit = NativeLibrary(_refuse, tag="t", robot="tiny", key="tiny")  # type: ignore[arg-type]

@@ -37,12 +37,23 @@ def synthetic(n: int = N, samples: int = 40) -> Result:
     adjacency[idx, idx + 1] = adjacency[idx + 1, idx] = 0.5
     z = np.zeros((samples, n, 2))
     return Result(
-        time=time, q=q, qd=np.zeros_like(q), euler_desired=np.zeros((samples, n, 3)),
-        rotor_thrusts=np.full((samples, n, 4), 4.0), joint_torques=z, joint_targets=z,
-        saturated=np.zeros((samples, n, 4), dtype=bool), status="collision",
+        time=time,
+        q=q,
+        qd=np.zeros_like(q),
+        euler_desired=np.zeros((samples, n, 3)),
+        rotor_thrusts=np.full((samples, n, 4), 4.0),
+        joint_torques=z,
+        joint_targets=z,
+        saturated=np.zeros((samples, n, 4), dtype=bool),
+        status="collision",
         events=[Event("collision", 0.55, (10, 11), "x"), Event("collision", 3.05, (10, 11))],
-        wall_time=1.0, steps=samples, rhs_evaluations=4 * samples, scenario=None,
-        offsets=np.zeros((n, 3)), position_adjacency=adjacency, detection_radius=2.0,
+        wall_time=1.0,
+        steps=samples,
+        rhs_evaluations=4 * samples,
+        scenario=None,
+        offsets=np.zeros((n, 3)),
+        position_adjacency=adjacency,
+        detection_radius=2.0,
         safe_distance=1.0,
     )
 
@@ -89,8 +100,9 @@ def test_streamed_run_writes_the_same_files(tmp_path, monkeypatch, agents: int) 
     monkeypatch.setattr(record, "CHUNK_BYTES", 2 * record.sample_bytes(agents, 16, 2))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        scenario = load_scenario("swarm", agents=agents,
-                                 overrides={"duration": 0.2, "output.sample_dt": 0.01})
+        scenario = load_scenario(
+            "swarm", agents=agents, overrides={"duration": 0.2, "output.sample_dt": 0.01}
+        )
         memory = simulate(scenario)
         sink = TrajectoryStream(tmp_path / "streamed")
         streamed = simulate(scenario, sink=sink)

@@ -16,8 +16,10 @@ from quadmanip.io.results import check_out_dir, check_out_file, ensure_writable_
 
 
 def _tree(root) -> dict[str, bytes | None]:
-    return {str(p.relative_to(root)): (p.read_bytes() if p.is_file() else None)
-            for p in sorted(root.rglob("*"))}
+    return {
+        str(p.relative_to(root)): (p.read_bytes() if p.is_file() else None)
+        for p in sorted(root.rglob("*"))
+    }
 
 
 def test_a_folder_under_a_file_is_refused_before_anything_is_made(tmp_path) -> None:
@@ -32,8 +34,16 @@ def test_a_folder_under_a_file_is_refused_before_anything_is_made(tmp_path) -> N
     assert blocker.read_text() == "keep me" and _tree(tmp_path) == {"results.txt": b"keep me"}
 
 
-@pytest.mark.parametrize("output", ["figures/fig04_trajectory.png", "trajectories.nc",
-                                    "summary.json", "animation.mp4", "animation.html"])
+@pytest.mark.parametrize(
+    "output",
+    [
+        "figures/fig04_trajectory.png",
+        "trajectories.nc",
+        "summary.json",
+        "animation.mp4",
+        "animation.html",
+    ],
+)
 def test_any_run_output_protects_the_folder(tmp_path, output) -> None:
     out = tmp_path / "run"
     (out / output).parent.mkdir(parents=True, exist_ok=True)
@@ -113,8 +123,9 @@ def test_control_characters_in_the_path_are_escaped(tmp_path) -> None:
     assert "\r" not in str(info.value) and "f\\rile" in str(info.value)
 
 
-@pytest.mark.parametrize(("name", "folder"), [("figures", False), ("trajectories.nc", True),
-                                              ("summary.json", True)])
+@pytest.mark.parametrize(
+    ("name", "folder"), [("figures", False), ("trajectories.nc", True), ("summary.json", True)]
+)
 def test_something_in_the_way_of_the_outputs_is_refused_even_with_overwrite(
     tmp_path, name, folder
 ) -> None:

@@ -22,8 +22,9 @@ FRAME = re.compile(
 )
 
 
-def _frames(times: list[float], total: float, wall_per_step: float,
-            compile_s: float = 0.0) -> list[str]:
+def _frames(
+    times: list[float], total: float, wall_per_step: float, compile_s: float = 0.0
+) -> list[str]:
     """Every frame the bar draws for the progress calls ``times`` on a fake clock."""
     out = io.StringIO()
     now = [0.0]

@@ -66,8 +66,11 @@ def test_register_lookup_and_names() -> None:
 
 def test_unknown_names_and_kinds_are_one_line_listing_the_choices() -> None:
     registry.register(_KIND, "test-a")(type("A", (), {}))
-    with pytest.raises(PluginError, match=r"^scn\.field: unknown sensing 'nope'; choose one "
-                       r"of .*test-a.*register your own in a plugin file") as info:
+    with pytest.raises(
+        PluginError,
+        match=r"^scn\.field: unknown sensing 'nope'; choose one "
+        r"of .*test-a.*register your own in a plugin file",
+    ) as info:
         registry.lookup(_KIND, "nope", field="scn.field")
     assert "\n" not in str(info.value)
     with pytest.raises(PluginError, match=r"unknown kind 'gadget'; the kinds are law, "):
@@ -78,15 +81,22 @@ def test_unknown_names_and_kinds_are_one_line_listing_the_choices() -> None:
 
 def test_duplicate_names_from_two_modules_are_refused(tmp_path: Path) -> None:
     registry.register(_KIND, "test-dup")(type("Here", (), {}))
-    other = _plugin(tmp_path, "other.py", """
+    other = _plugin(
+        tmp_path,
+        "other.py",
+        """
         from quadmanip.registry import register
 
         @register("sensing", "test-dup")
         class There:
             pass
-    """)
-    with pytest.raises(PluginError, match=r"sensing 'test-dup' is already registered by "
-                       rf"{__name__}; {tmp_path}.*other\.py must choose another name"):
+    """,
+    )
+    with pytest.raises(
+        PluginError,
+        match=r"sensing 'test-dup' is already registered by "
+        rf"{__name__}; {tmp_path}.*other\.py must choose another name",
+    ):
         registry.load_plugin(other)
     assert registry.lookup(_KIND, "test-dup").__name__ == "Here"  # the first one stays
 
@@ -111,11 +121,18 @@ def test_plugin_loaded_by_path_and_reused_when_loaded_twice(tmp_path: Path) -> N
     assert sys.modules[module].LOADS == [1]  # executed once
 
 
-@pytest.mark.parametrize(("body", "line", "error"), [
-    ("x = 1\ndef broken(:\n    pass\n", 2, "SyntaxError"),
-    ("import math\n\nraise RuntimeError('no sensor here')\n", 3, "RuntimeError: no sensor here"),
-    ("def f():\n    return 1 / 0\n\nf()\n", 2, "ZeroDivisionError"),
-])
+@pytest.mark.parametrize(
+    ("body", "line", "error"),
+    [
+        ("x = 1\ndef broken(:\n    pass\n", 2, "SyntaxError"),
+        (
+            "import math\n\nraise RuntimeError('no sensor here')\n",
+            3,
+            "RuntimeError: no sensor here",
+        ),
+        ("def f():\n    return 1 / 0\n\nf()\n", 2, "ZeroDivisionError"),
+    ],
+)
 def test_a_failing_plugin_is_one_line_naming_file_and_line(
     tmp_path: Path, body: str, line: int, error: str
 ) -> None:
@@ -126,8 +143,11 @@ def test_a_failing_plugin_is_one_line_naming_file_and_line(
     assert "\n" not in message
     assert message.startswith(f"--plugin: plugin {path.resolve()}:{line} failed to load: ")
     assert error in message
-    assert not any(m.startswith("quadmanip_plugin_") and getattr(sys.modules[m], "__file__",
-                   None) == str(path.resolve()) for m in sys.modules)  # not half-loaded
+    assert not any(
+        m.startswith("quadmanip_plugin_")
+        and getattr(sys.modules[m], "__file__", None) == str(path.resolve())
+        for m in sys.modules
+    )  # not half-loaded
     path.write_text(textwrap.dedent(_GOOD), encoding="utf-8")  # fixed: it loads now
     registry.load_plugin(path)
     assert "test-ideal" in registry.names(_KIND)
@@ -143,10 +163,14 @@ def test_missing_and_non_python_files(tmp_path: Path) -> None:
 
 
 def test_describe_failure_points_at_the_plugin_line(tmp_path: Path) -> None:
-    path = _plugin(tmp_path, "raises.py", """
+    path = _plugin(
+        tmp_path,
+        "raises.py",
+        """
         def go():
             raise ValueError("bad\\nvalue")
-    """)
+    """,
+    )
     module = sys.modules[registry.load_plugin(path)]
     try:
         module.go()

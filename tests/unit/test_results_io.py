@@ -75,18 +75,32 @@ def make_result(
         duration=float(time[-1]),
         robot=RobotConfig(component=component),
         agents=[
-            AgentConfig(position=tuple(STARTS[i]), offset=tuple(OFFSETS[i]),
-                        joint_target=list(joint_target))
+            AgentConfig(
+                position=tuple(STARTS[i]), offset=tuple(OFFSETS[i]), joint_target=list(joint_target)
+            )
             for i in range(n)
         ],
         avoidance=AvoidanceConfig(detection_radius=1.2, safe_distance=safe_distance),
     )
     return Result(
-        time=time, q=q, qd=qd, euler_desired=0.5 * euler, rotor_thrusts=thrusts,
-        joint_torques=torques, joint_targets=targets, saturated=saturated,
-        status="completed", events=list(events or []), wall_time=1.5, steps=T,
-        rhs_evaluations=1234, scenario=scenario, offsets=OFFSETS.copy(),
-        position_adjacency=RING.copy(), detection_radius=1.2, safe_distance=safe_distance,
+        time=time,
+        q=q,
+        qd=qd,
+        euler_desired=0.5 * euler,
+        rotor_thrusts=thrusts,
+        joint_torques=torques,
+        joint_targets=targets,
+        saturated=saturated,
+        status="completed",
+        events=list(events or []),
+        wall_time=1.5,
+        steps=T,
+        rhs_evaluations=1234,
+        scenario=scenario,
+        offsets=OFFSETS.copy(),
+        position_adjacency=RING.copy(),
+        detection_radius=1.2,
+        safe_distance=safe_distance,
     )
 
 
@@ -177,7 +191,10 @@ def test_collision_episodes_from_samples_and_events() -> None:
     assert s["min_pair_distance"] == pytest.approx(math.sqrt(2.0))
     assert [e["kind"] for e in s["events"]] == ["collision", "collision", "collision", "flipped"]
     assert s["events"][1] == {
-        "kind": "collision", "time": 15.0, "agents": [2, 0], "message": "pair 1-3"
+        "kind": "collision",
+        "time": 15.0,
+        "agents": [2, 0],
+        "message": "pair 1-3",
     }
     _assert_plain(s)
 
@@ -185,13 +202,24 @@ def test_collision_episodes_from_samples_and_events() -> None:
 def test_single_agent_and_non_finite_values() -> None:
     full = make_result()
     one = Result(
-        time=full.time, q=full.q[:, :1].copy(), qd=full.qd[:, :1],
+        time=full.time,
+        q=full.q[:, :1].copy(),
+        qd=full.qd[:, :1],
         euler_desired=full.euler_desired[:, :1],
-        rotor_thrusts=full.rotor_thrusts[:, :1].copy(), joint_torques=full.joint_torques[:, :1],
-        joint_targets=full.joint_targets[:, :1], saturated=full.saturated[:, :1],
-        status="diverged", events=[Event("diverged", float("nan"), (0,))], wall_time=0.1,
-        steps=3, rhs_evaluations=9, scenario=None, offsets=OFFSETS[:1],
-        position_adjacency=np.zeros((1, 1)), detection_radius=1.2, safe_distance=0.5,
+        rotor_thrusts=full.rotor_thrusts[:, :1].copy(),
+        joint_torques=full.joint_torques[:, :1],
+        joint_targets=full.joint_targets[:, :1],
+        saturated=full.saturated[:, :1],
+        status="diverged",
+        events=[Event("diverged", float("nan"), (0,))],
+        wall_time=0.1,
+        steps=3,
+        rhs_evaluations=9,
+        scenario=None,
+        offsets=OFFSETS[:1],
+        position_adjacency=np.zeros((1, 1)),
+        detection_radius=1.2,
+        safe_distance=0.5,
     )
     one.rotor_thrusts[5, 0, 2] = np.nan
     s = summarize(one)
@@ -220,10 +248,23 @@ def test_write_run_and_netcdf_round_trip(tmp_path) -> None:
 
     ds = load_run(out)
     assert dict(ds.sizes) == {
-        "time": T, "agent": 4, "agent2": 4, "dof": 8, "euler": 3, "rotor": 4, "joint": 2
+        "time": T,
+        "agent": 4,
+        "agent2": 4,
+        "dof": 8,
+        "euler": 3,
+        "rotor": 4,
+        "joint": 2,
     }
     assert list(ds["q"].coords["dof"].values) == [
-        "x", "y", "z", "phi", "theta", "psi", "alpha1", "alpha2"
+        "x",
+        "y",
+        "z",
+        "phi",
+        "theta",
+        "psi",
+        "alpha1",
+        "alpha2",
     ]
     assert list(ds.coords["rotor"].values) == [1, 2, 3, 4]
     assert list(ds.coords["joint"].values) == ["alpha1", "alpha2"]
@@ -287,8 +328,13 @@ def test_figures_are_written(tmp_path) -> None:
     paths = write_run(make_result(), out)
     names = sorted(p.name for p in (out / "figures").iterdir())
     assert names == [
-        "distances.png", "euler.png", "joints.png", "positions.png", "thrusts.png",
-        "torques.png", "trajectory.png",
+        "distances.png",
+        "euler.png",
+        "joints.png",
+        "positions.png",
+        "thrusts.png",
+        "torques.png",
+        "trajectory.png",
     ]
     for name in names:
         data = (out / "figures" / name).read_bytes()

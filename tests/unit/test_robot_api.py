@@ -153,13 +153,19 @@ def test_a_tilted_hover_state_gets_the_thrust_along_body_z() -> None:
     [
         (lambda r: r.mass_matrix(np.zeros(7)), r"^q: expected shape \(8,\) .* got \(7,\)$"),
         (lambda r: r.hover_thrusts(np.zeros((2, 9))), r"^q: expected shape \(8,\)"),
-        (lambda r: r.coriolis_matrix(np.zeros((3, 8)), np.zeros((2, 8))),
-         r"^q, qd: batches of different sizes"),
-        (lambda r: r.generalized_force(np.zeros(8), np.zeros(3), np.zeros(2)),
-         r"^rotor_thrusts: expected shape \(4,\)"),
+        (
+            lambda r: r.coriolis_matrix(np.zeros((3, 8)), np.zeros((2, 8))),
+            r"^q, qd: batches of different sizes",
+        ),
+        (
+            lambda r: r.generalized_force(np.zeros(8), np.zeros(3), np.zeros(2)),
+            r"^rotor_thrusts: expected shape \(4,\)",
+        ),
         (lambda r: r.allocate(np.zeros(8), np.zeros(6)), r"^u: expected shape \(8,\)"),
-        (lambda r: r.forward_dynamics(np.zeros((3, 8)), np.zeros(8), np.zeros((2, 8))),
-         r"^q, u: batches of different sizes"),
+        (
+            lambda r: r.forward_dynamics(np.zeros((3, 8)), np.zeros(8), np.zeros((2, 8))),
+            r"^q, u: batches of different sizes",
+        ),
         (lambda r: r.blocks(np.zeros(8)), r"^matrix: expected shape \(8, 8\)"),
     ],
 )

@@ -65,8 +65,9 @@ def test_three_joint_arm_needs_three_angles(tmp_path):
 
 
 def test_offset_wrong_length(tmp_path):
-    text = MINIMAL.replace("position = [5.0, 0.0, 5.0]", "position = [5.0, 0.0, 5.0]\n"
-                           "offset = [1.0, 0.0]")
+    text = MINIMAL.replace(
+        "position = [5.0, 0.0, 5.0]", "position = [5.0, 0.0, 5.0]\noffset = [1.0, 0.0]"
+    )
     msg = load_error(write(tmp_path, text))
     assert "agents.1.offset (line 9)" in msg and "expected 3 numbers, got 2" in msg
 
@@ -107,8 +108,9 @@ def test_theorem_4_4_condition_warns(tmp_path):
 def _k_nearest_text(n: int, k: int, k1: float, k2: float) -> str:
     rng = np.random.default_rng(0)
     starts = rng.uniform(0.0, 60.0, (n, 3)) + np.arange(n)[:, None] * [3.0, 0.0, 0.0]
-    agents = "".join(f"[[agents]]\nposition = [{x:.3f}, {y:.3f}, {z + 5:.3f}]\n"
-                     for x, y, z in starts)
+    agents = "".join(
+        f"[[agents]]\nposition = [{x:.3f}, {y:.3f}, {z + 5:.3f}]\n" for x, y, z in starts
+    )
     return (
         f'name = "knn"\nduration = 1.0\n{agents}[graph]\ntopology = "k_nearest"\nk = {k}\n'
         f"[avoidance]\ndetection_radius = 2.0\nsafe_distance = 1.0\n"
@@ -223,8 +225,10 @@ def test_custom_adjacency_not_connected(tmp_path):
 
 
 def test_custom_adjacency_wrong_size_names_ghost_agents(tmp_path):
-    text = MINIMAL + '[graph]\ntopology = "custom"\nadjacency = [\n  [0, 1, 1],\n' \
+    text = (
+        MINIMAL + '[graph]\ntopology = "custom"\nadjacency = [\n  [0, 1, 1],\n'
         "  [1, 0, 1],\n  [1, 1, 0],\n]\n"
+    )
     msg = load_error(write(tmp_path, text))
     assert f"graph.adjacency (line {line_of(text, 'adjacency')})" in msg
     assert "3 x 3" in msg and "2 agents" in msg
@@ -248,8 +252,10 @@ def test_custom_adjacency_missing_and_unused(tmp_path):
 
 
 def test_k_nearest_graph(tmp_path):
-    four = MINIMAL + "[[agents]]\nposition = [50.0, 0.0, 5.0]\n" \
+    four = (
+        MINIMAL + "[[agents]]\nposition = [50.0, 0.0, 5.0]\n"
         "[[agents]]\nposition = [55.0, 0.0, 5.0]\n"
+    )
     msg = load_error(write(tmp_path, four + '[graph]\ntopology = "k_nearest"\nk = 1\n'))
     assert "graph.k" in msg and "not connected" in msg
     msg = load_error(write(tmp_path, four + '[graph]\ntopology = "k_nearest"\n'))

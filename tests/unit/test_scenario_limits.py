@@ -87,16 +87,19 @@ def test_deep_values_from_python_are_refused_before_deepcopy():
 
 
 # ----------------------------------------------------------------- magnitudes and memory
-@pytest.mark.parametrize(("override", "field"), [
-    ({"graph.weight": 1e308}, "graph.weight"),
-    ({"avoidance.detection_radius": 1e308}, "avoidance.detection_radius"),
-    ({"solver.rtol": 1e308}, "solver.rtol"),
-    ({"solver.atol": 2.0}, "solver.atol"),
-    ({"duration": 1e308}, "duration"),
-    ({"output.sample_dt": 1e-300}, "output.sample_dt"),
-    ({"gains.k_p": [1e308, 1.0, 1.0]}, "gains.k_p.0"),
-    ({"agents.0.position": [0.0, 0.0, 1e308]}, "agents.0.position.2"),
-])
+@pytest.mark.parametrize(
+    ("override", "field"),
+    [
+        ({"graph.weight": 1e308}, "graph.weight"),
+        ({"avoidance.detection_radius": 1e308}, "avoidance.detection_radius"),
+        ({"solver.rtol": 1e308}, "solver.rtol"),
+        ({"solver.atol": 2.0}, "solver.atol"),
+        ({"duration": 1e308}, "duration"),
+        ({"output.sample_dt": 1e-300}, "output.sample_dt"),
+        ({"gains.k_p": [1e308, 1.0, 1.0]}, "gains.k_p.0"),
+        ({"agents.0.position": [0.0, 0.0, 1e308]}, "agents.0.position.2"),
+    ],
+)
 def test_absurd_magnitudes_are_refused(good, override, field):
     msg = error(good, override)
     assert f"{field} (override): must be" in msg
@@ -106,13 +109,20 @@ def test_log_samples_bound_the_simulators_grid():
     from quadmanip.sim.fast.simulate import log_capacity
 
     base = Scenario.model_validate(tomllib.loads(GOOD))
-    for duration, dt, rate in [(1.0, 0.02, None), (1.03, 0.02, None), (10.0, 0.1, 1000.0),
-                               (1.0, 1e-4, 1000.0), (0.5, 0.3, 100.0)]:
-        scn = base.model_copy(update={
-            "duration": duration,
-            "output": base.output.model_copy(update={"sample_dt": dt}),
-            "control": base.control.model_copy(update={"rate": rate}),
-        })
+    for duration, dt, rate in [
+        (1.0, 0.02, None),
+        (1.03, 0.02, None),
+        (10.0, 0.1, 1000.0),
+        (1.0, 1e-4, 1000.0),
+        (0.5, 0.3, 100.0),
+    ]:
+        scn = base.model_copy(
+            update={
+                "duration": duration,
+                "output": base.output.model_copy(update={"sample_dt": dt}),
+                "control": base.control.model_copy(update={"rate": rate}),
+            }
+        )
         assert log_capacity(scn) <= memory.log_samples(scn) <= log_capacity(scn) + 3
 
 

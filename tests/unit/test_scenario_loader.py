@@ -95,10 +95,16 @@ def test_builtin_loads(name):
 def test_example1_matches_section_5_1():
     scn = load_scenario("example1")
     assert [a.position for a in scn.agents] == [
-        (-15.0, 0.0, 5.0), (15.0, 0.5, 5.0), (0.5, -15.0, 5.0), (0.0, 15.0, 5.0)
+        (-15.0, 0.0, 5.0),
+        (15.0, 0.5, 5.0),
+        (0.5, -15.0, 5.0),
+        (0.0, 15.0, 5.0),
     ]
     assert [a.offset for a in scn.agents] == [
-        (10.0, 0.0, 0.0), (-10.0, 0.0, 0.0), (0.0, 10.0, 0.0), (0.0, -10.0, 0.0)
+        (10.0, 0.0, 0.0),
+        (-10.0, 0.0, 0.0),
+        (0.0, 10.0, 0.0),
+        (0.0, -10.0, 0.0),
     ]
     assert scn.avoidance.detection_radius == 8.0 and scn.avoidance.safe_distance == 2.0
     assert scn.duration == 60.0 and not scn.robot.component
@@ -109,10 +115,16 @@ def test_example2_matches_section_5_2():
     scn = load_scenario("example2")
     h = math.pi / 2
     assert [a.position for a in scn.agents] == [
-        (-4.0, 0.0, 5.0), (-2.0, 0.0, 5.0), (2.0, 0.0, 5.0), (4.0, 0.0, 5.0)
+        (-4.0, 0.0, 5.0),
+        (-2.0, 0.0, 5.0),
+        (2.0, 0.0, 5.0),
+        (4.0, 0.0, 5.0),
     ]
     assert [a.offset for a in scn.agents] == [
-        (-1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, -1.0, 0.0), (1.0, 0.0, 0.0)
+        (-1.0, 0.0, 0.0),
+        (0.0, 1.0, 0.0),
+        (0.0, -1.0, 0.0),
+        (1.0, 0.0, 0.0),
     ]
     assert [a.joint_target for a in scn.agents] == [[0.0, h], [-h, h], [h, h], [math.pi, h]]
     assert scn.robot.component
@@ -161,9 +173,7 @@ def test_overrides_numpy_values_and_nested_index():
 
 
 def test_overrides_create_missing_tables(tmp_path):
-    scn = load_scenario(
-        write(tmp_path, MINIMAL), {"control.rate": 500.0, "gains.k_alpha2.1": 1.0}
-    )
+    scn = load_scenario(write(tmp_path, MINIMAL), {"control.rate": 500.0, "gains.k_alpha2.1": 1.0})
     assert scn.control.rate == 500.0
     assert scn.gains.k_alpha2 == [2.0, 1.0]
 
@@ -293,16 +303,31 @@ def test_missing_required_key(tmp_path):
         ("duration = 10.0", "duration = 10.0\nseed = 1.5", "seed", "expected a whole number"),
         ("duration = 10.0", "duration = 1979-05-27", "duration", "expected a number"),
         ('name = "minimal"', "name = 5", "name", "expected a string"),
-        ("position = [5.0, 0.0, 5.0]", "position = [5.0, 0.0]", "agents.1.position",
-         "expected 3 numbers, got 2"),
-        ("position = [5.0, 0.0, 5.0]", "position = [5.0, 0.0, 5.0, 1.0]", "agents.1.position",
-         "expected 3 numbers, got 4"),
-        ("position = [5.0, 0.0, 5.0]", 'position = [5.0, "x", 5.0]', "agents.1.position.1",
-         "expected a number, got 'x'"),
-        ("position = [5.0, 0.0, 5.0]", "position = 5.0", "agents.1.position",
-         "expected a list"),
-        ("safe_distance = 1.0", "safe_distance = 1.0\nenabled = 1", "avoidance.enabled",
-         "expected true or false"),
+        (
+            "position = [5.0, 0.0, 5.0]",
+            "position = [5.0, 0.0]",
+            "agents.1.position",
+            "expected 3 numbers, got 2",
+        ),
+        (
+            "position = [5.0, 0.0, 5.0]",
+            "position = [5.0, 0.0, 5.0, 1.0]",
+            "agents.1.position",
+            "expected 3 numbers, got 4",
+        ),
+        (
+            "position = [5.0, 0.0, 5.0]",
+            'position = [5.0, "x", 5.0]',
+            "agents.1.position.1",
+            "expected a number, got 'x'",
+        ),
+        ("position = [5.0, 0.0, 5.0]", "position = 5.0", "agents.1.position", "expected a list"),
+        (
+            "safe_distance = 1.0",
+            "safe_distance = 1.0\nenabled = 1",
+            "avoidance.enabled",
+            "expected true or false",
+        ),
     ],
 )
 def test_wrong_type(tmp_path, old, new, field, needle):
@@ -312,8 +337,10 @@ def test_wrong_type(tmp_path, old, new, field, needle):
 
 
 def test_table_where_a_list_of_tables_belongs(tmp_path):
-    text = 'name = "x"\nduration = 1.0\n[agents]\nposition = [0.0, 0.0, 0.0]\n' \
+    text = (
+        'name = "x"\nduration = 1.0\n[agents]\nposition = [0.0, 0.0, 0.0]\n'
         "[avoidance]\ndetection_radius = 2.0\nsafe_distance = 1.0\n"
+    )
     msg = load_error(write(tmp_path, text))
     assert "agents (line 3)" in msg and "[[agents]]" in msg
 
@@ -338,12 +365,17 @@ def test_nan_inside_a_vector(tmp_path):
         ("duration = 10.0", "duration = 0.0", "duration"),
         ("duration = 10.0", "duration = -5.0", "duration"),
         ("detection_radius = 2.0", "detection_radius = -2.0", "avoidance.detection_radius"),
-        ("safe_distance = 1.0", "safe_distance = 1.0\n[solver]\nmax_step = 0.0",
-         "solver.max_step"),
-        ("safe_distance = 1.0", "safe_distance = 1.0\n[robot]\njoint_torque_limit = -1",
-         "robot.joint_torque_limit"),
-        ("safe_distance = 1.0", "safe_distance = 1.0\n[joint_reference]\nramp_duration = 0",
-         "joint_reference.ramp_duration"),
+        ("safe_distance = 1.0", "safe_distance = 1.0\n[solver]\nmax_step = 0.0", "solver.max_step"),
+        (
+            "safe_distance = 1.0",
+            "safe_distance = 1.0\n[robot]\njoint_torque_limit = -1",
+            "robot.joint_torque_limit",
+        ),
+        (
+            "safe_distance = 1.0",
+            "safe_distance = 1.0\n[joint_reference]\nramp_duration = 0",
+            "joint_reference.ramp_duration",
+        ),
     ],
 )
 def test_non_positive_quantities(tmp_path, old, new, field):
@@ -378,10 +410,39 @@ def test_unknown_preset_suggests(tmp_path):
 
 # --------------------------------------------------------------------------- fuzzing
 _TOKENS = [
-    "nan", "inf", "-inf", "0", "-1", "0.0", "-0.5", "1e400", "1e-300", "true", "false",
-    '"abc"', '""', "[]", "[1, 2]", "[1.0, 2.0, 3.0]", "[[0, 1], [1, 0]]", "{}", "{a = 1}",
-    '"three-joint"', '"custom"', '"k_nearest"', '"ramp"', "1979-05-27", "99999999999999999999",
-    "[nan, 0, 0]", "3", "1000000", "'x'", '"\\u00e9"', "[", "=", "[[agents]]",
+    "nan",
+    "inf",
+    "-inf",
+    "0",
+    "-1",
+    "0.0",
+    "-0.5",
+    "1e400",
+    "1e-300",
+    "true",
+    "false",
+    '"abc"',
+    '""',
+    "[]",
+    "[1, 2]",
+    "[1.0, 2.0, 3.0]",
+    "[[0, 1], [1, 0]]",
+    "{}",
+    "{a = 1}",
+    '"three-joint"',
+    '"custom"',
+    '"k_nearest"',
+    '"ramp"',
+    "1979-05-27",
+    "99999999999999999999",
+    "[nan, 0, 0]",
+    "3",
+    "1000000",
+    "'x'",
+    '"\\u00e9"',
+    "[",
+    "=",
+    "[[agents]]",
 ]
 
 

@@ -68,10 +68,24 @@ LEGACY_FIGURE_NAMES = (
     "fig11_start_3d.png",
     "fig12_end_3d.png",
 )
-_EXAMPLE1 = {"trajectory": 4, "distances": 5, "positions": 6, "euler": 7, "joints": 8,
-             "torques": 9, "thrusts": 10}
-_EXAMPLE2 = {"start_3d": 11, "end_3d": 12, "positions": 13, "euler": 14, "joints": 15,
-             "torques": 16, "thrusts": 17}
+_EXAMPLE1 = {
+    "trajectory": 4,
+    "distances": 5,
+    "positions": 6,
+    "euler": 7,
+    "joints": 8,
+    "torques": 9,
+    "thrusts": 10,
+}
+_EXAMPLE2 = {
+    "start_3d": 11,
+    "end_3d": 12,
+    "positions": 13,
+    "euler": 14,
+    "joints": 15,
+    "torques": 16,
+    "thrusts": 17,
+}
 #: The paper's figure number of each content, for the built-in scenarios of its examples
 #: (Sec. 5.1, Figs. 4-10; Sec. 5.2, Figs. 11-17). Other runs get no figure numbers.
 PAPER_FIGURES: dict[str, dict[str, int]] = {
@@ -132,8 +146,13 @@ def _save(fig: Figure, path: Path, tight: bool = False) -> Path:
 def _legend(fig: Figure, handles: list[Any], ncol: int) -> None:
     """One legend for the whole figure, in its own row under the axes (outside them)."""
     if handles:
-        fig.legend(handles=handles, loc="outside lower center", ncol=max(1, ncol),
-                   fontsize="small", frameon=False)
+        fig.legend(
+            handles=handles,
+            loc="outside lower center",
+            ncol=max(1, ncol),
+            fontsize="small",
+            frameon=False,
+        )
 
 
 def _agent_handles(n: int, colors: list[Any], **style: Any) -> list[Any]:
@@ -195,8 +214,13 @@ def _fig_distances(result: Any, path: Path) -> Path:
             ax.plot(t, dist[:, i, j], color="0.6", lw=0.6, alpha=0.6)
         else:
             assert colors is not None
-            ax.plot(t, dist[:, i, j], color=colors[k], lw=1.4, label=f"d{i + 1}{j + 1}"
-                    if n < 10 else f"d({i + 1},{j + 1})")
+            ax.plot(
+                t,
+                dist[:, i, j],
+                color=colors[k],
+                lw=1.4,
+                label=f"d{i + 1}{j + 1}" if n < 10 else f"d({i + 1},{j + 1})",
+            )
     if many and pairs:
         iu, ju = np.triu_indices(n, k=1)
         ax.plot(t, dist[:, iu, ju].min(axis=1), color="k", lw=1.6, label="min over pairs")
@@ -238,8 +262,7 @@ def _stacked(
         ax.set_ylabel(labels[c])
         ax.grid(True, alpha=0.3)
     if k == 0:
-        axes[0].text(0.5, 0.5, "no joints", ha="center", va="center",
-                     transform=axes[0].transAxes)
+        axes[0].text(0.5, 0.5, "no joints", ha="center", va="center", transform=axes[0].transAxes)
     axes[-1].set_xlabel("t [s]")
     fig.suptitle(title)
     if k:
@@ -287,14 +310,14 @@ def _fig_thrusts(result: Any, path: Path, title: str) -> Path:
     for i in range(n):
         r, c = divmod(i, ncols)
         row = 2 * r if zoom else r
-        ax = fig.add_subplot(grid[row, c], sharex=first,
-                             sharey=full_axes[0] if full_axes else None)
+        ax = fig.add_subplot(grid[row, c], sharex=first, sharey=full_axes[0] if full_axes else None)
         first = first or ax
         full_axes.append(ax)
         panels = [ax]
         if zoom:
-            zax = fig.add_subplot(grid[row + 1, c], sharex=first,
-                                  sharey=zoom_axes[0] if zoom_axes else None)
+            zax = fig.add_subplot(
+                grid[row + 1, c], sharex=first, sharey=zoom_axes[0] if zoom_axes else None
+            )
             zoom_axes.append(zax)
             panels.append(zax)
             ax.axhspan(*zoom, color="0.85", zorder=0)  # where the zoom below looks
@@ -320,12 +343,17 @@ def _fig_thrusts(result: Any, path: Path, title: str) -> Path:
             pax.yaxis.set_major_locator(MaxNLocator(4))
     if zoom is not None and zoom_axes:
         zoom_axes[0].set_ylim(*zoom)
-    handles = [Line2D([], [], color=rotor_colors[m % 4], lw=1.2, label=f"F{m + 1}")
-               for m in range(f.shape[2])]
+    handles = [
+        Line2D([], [], color=rotor_colors[m % 4], lw=1.2, label=f"F{m + 1}")
+        for m in range(f.shape[2])
+    ]
     if zoom:
         lo_p, hi_p = ZOOM_PERCENTILES
-        handles.append(Line2D([], [], color="0.85", lw=6,
-                              label=f"zoom: {lo_p:g}th–{hi_p:g}th percentile, padded"))
+        handles.append(
+            Line2D(
+                [], [], color="0.85", lw=6, label=f"zoom: {lo_p:g}th–{hi_p:g}th percentile, padded"
+            )
+        )
     more = f" (first {n} of {f.shape[1]} agents)" if f.shape[1] > n else ""
     fig.suptitle(title + more)
     _legend(fig, handles, ncol=len(handles))
@@ -387,7 +415,6 @@ def snapshot_3d(result: Any, k: int, path: Path, title: str, robot: Any = None) 
     return _save(fig, path, tight=True)
 
 
-
 # ----------------------------------------------------------------- all of them
 def paper_figures(result: Any, out_dir: str | os.PathLike[str]) -> list[Path]:
     """Draw the run's figures (:data:`FIGURES`) into ``out_dir``; return the paths.
@@ -404,40 +431,72 @@ def paper_figures(result: Any, out_dir: str | os.PathLike[str]) -> list[Path]:
     paths = [_fig_trajectory(result, out / FIGURES["trajectory"])]
     if n >= 2:
         paths.append(_fig_distances(result, out / FIGURES["distances"]))
-    paths.append(_stacked(
-        result, out / FIGURES["positions"], np.asarray(result.positions, dtype=float),
-        ["x [m]", "y [m]", "z [m]"],
-        _title(result, "Positions of the quadrotors", "positions"),
-    ))
-    paths.append(_stacked(
-        result, out / FIGURES["euler"], np.degrees(np.asarray(result.euler, dtype=float)),
-        ["roll φ [deg]", "pitch θ [deg]", "yaw ψ [deg]"],
-        _title(result, "Euler angles", "euler"),
-    ))
+    paths.append(
+        _stacked(
+            result,
+            out / FIGURES["positions"],
+            np.asarray(result.positions, dtype=float),
+            ["x [m]", "y [m]", "z [m]"],
+            _title(result, "Positions of the quadrotors", "positions"),
+        )
+    )
+    paths.append(
+        _stacked(
+            result,
+            out / FIGURES["euler"],
+            np.degrees(np.asarray(result.euler, dtype=float)),
+            ["roll φ [deg]", "pitch θ [deg]", "yaw ψ [deg]"],
+            _title(result, "Euler angles", "euler"),
+        )
+    )
     joints = np.asarray(result.joints, dtype=float)
     p = joints.shape[-1]
-    paths.append(_stacked(
-        result, out / FIGURES["joints"], joints, [f"α{j + 1} [rad]" for j in range(p)],
-        _title(result, "Joint angles", "joints"),
-        dashed=np.asarray(result.joint_targets, dtype=float).reshape(joints.shape),
-        dashed_label="α_d (target)",
-    ))
-    paths.append(_stacked(
-        result, out / FIGURES["torques"],
-        np.asarray(result.joint_torques, dtype=float).reshape(joints.shape),
-        [f"u_α{j + 1} [N·m]" for j in range(p)],
-        _title(result, "Joint torques", "torques"),
-    ))
-    paths.append(_fig_thrusts(
-        result, out / FIGURES["thrusts"], _title(result, "Rotor thrusts", "thrusts"),
-    ))
+    paths.append(
+        _stacked(
+            result,
+            out / FIGURES["joints"],
+            joints,
+            [f"α{j + 1} [rad]" for j in range(p)],
+            _title(result, "Joint angles", "joints"),
+            dashed=np.asarray(result.joint_targets, dtype=float).reshape(joints.shape),
+            dashed_label="α_d (target)",
+        )
+    )
+    paths.append(
+        _stacked(
+            result,
+            out / FIGURES["torques"],
+            np.asarray(result.joint_torques, dtype=float).reshape(joints.shape),
+            [f"u_α{j + 1} [N·m]" for j in range(p)],
+            _title(result, "Joint torques", "torques"),
+        )
+    )
+    paths.append(
+        _fig_thrusts(
+            result,
+            out / FIGURES["thrusts"],
+            _title(result, "Rotor thrusts", "thrusts"),
+        )
+    )
     if _has_component(result):
         robot = robot_for(result)
         if robot.n_dof == np.asarray(result.q).shape[-1]:
-            paths.append(snapshot_3d(
-                result, 0, out / FIGURES["start_3d"],
-                _title(result, f"The robots at t = {t[0]:g} s", "start_3d"), robot))
-            paths.append(snapshot_3d(
-                result, t.size - 1, out / FIGURES["end_3d"],
-                _title(result, f"The robots at t = {t[-1]:g} s", "end_3d"), robot))
+            paths.append(
+                snapshot_3d(
+                    result,
+                    0,
+                    out / FIGURES["start_3d"],
+                    _title(result, f"The robots at t = {t[0]:g} s", "start_3d"),
+                    robot,
+                )
+            )
+            paths.append(
+                snapshot_3d(
+                    result,
+                    t.size - 1,
+                    out / FIGURES["end_3d"],
+                    _title(result, f"The robots at t = {t[-1]:g} s", "end_3d"),
+                    robot,
+                )
+            )
     return paths

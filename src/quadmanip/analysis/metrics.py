@@ -202,8 +202,13 @@ def collision_episodes(result: Any) -> list[dict[str, Any]]:
             d = dist[:, i, j]
             for s, e in _runs(np.isfinite(d) & (d <= r)):
                 episodes.append(
-                    {"agents": [i, j], "start": float(time[s]), "end": float(time[e]),
-                     "source": "samples", "_idx": (s, e)}
+                    {
+                        "agents": [i, j],
+                        "start": float(time[s]),
+                        "end": float(time[e]),
+                        "source": "samples",
+                        "_idx": (s, e),
+                    }
                 )
     if close is not None and close.size:
         # the same runs per pair, from the sparse list of pairs within r
@@ -214,8 +219,13 @@ def collision_episodes(result: Any) -> list[dict[str, Any]]:
             i, j = int(key // n), int(key % n)
             for s, e in _runs(mask):
                 episodes.append(
-                    {"agents": [i, j], "start": float(time[s]), "end": float(time[e]),
-                     "source": "samples", "_idx": (s, e)}
+                    {
+                        "agents": [i, j],
+                        "start": float(time[s]),
+                        "end": float(time[e]),
+                        "source": "samples",
+                        "_idx": (s, e),
+                    }
                 )
     positions = np.asarray(result.positions) if close is not None else None
 
@@ -283,8 +293,12 @@ def collision_episodes(result: Any) -> list[dict[str, Any]]:
             ):
                 current["end"] = t
                 continue
-            current = {"agents": agents, "start": plain_float(t), "end": plain_float(t),
-                       "source": "event"}
+            current = {
+                "agents": agents,
+                "start": plain_float(t),
+                "end": plain_float(t),
+                "source": "event",
+            }
             episodes.append(current)
     for ep in episodes:
         ep.pop("_idx", None)

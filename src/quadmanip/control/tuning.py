@@ -40,8 +40,10 @@ class TunedGains:
     lambda_alpha: tuple[float, ...]
 
     def as_table(self) -> dict[str, list[float]]:
-        return {name: list(getattr(self, name)) for name in
-                ("k_p", "k_phi", "lambda_phi", "k_alpha1", "k_alpha2", "lambda_alpha")}
+        return {
+            name: list(getattr(self, name))
+            for name in ("k_p", "k_phi", "lambda_phi", "k_alpha1", "k_alpha2", "lambda_alpha")
+        }
 
 
 def hover_mass_matrix(spec: AerialManipulatorSpec) -> np.ndarray:

@@ -143,25 +143,41 @@ def to_dataset(result: Any) -> Any:
         "joint": ("joint", np.array(joints, dtype=object)),
     }
     data: dict[str, Any] = {
-        "q": (("time", "agent", "dof"), q,
-              {"long_name": "generalised coordinates", "units": "m (x,y,z), rad"}),
-        "qd": (("time", "agent", "dof"), np.asarray(result.qd, dtype=float),
-               {"long_name": "generalised velocities", "units": "m/s, rad/s"}),
-        "euler_desired": (("time", "agent", "euler"),
-                          np.asarray(result.euler_desired, dtype=float),
-                          {"long_name": "desired roll, pitch, yaw", "units": "rad"}),
-        "rotor_thrusts": (("time", "agent", "rotor"),
-                          np.asarray(result.rotor_thrusts, dtype=float),
-                          {"long_name": "rotor thrusts after limits", "units": "N"}),
-        "joint_torques": (("time", "agent", "joint"),
-                          np.asarray(result.joint_torques, dtype=float).reshape(len(time), n, p),
-                          {"long_name": "joint torques", "units": "N m"}),
-        "joint_targets": (("time", "agent", "joint"),
-                          np.asarray(result.joint_targets, dtype=float).reshape(len(time), n, p),
-                          {"long_name": "joint targets alpha_d(t)", "units": "rad"}),
-        "saturated": (("time", "agent", "rotor"),
-                      np.asarray(result.saturated, dtype=bool).astype(np.int8),
-                      {"long_name": "rotor at a thrust limit (1) or not (0)"}),
+        "q": (
+            ("time", "agent", "dof"),
+            q,
+            {"long_name": "generalised coordinates", "units": "m (x,y,z), rad"},
+        ),
+        "qd": (
+            ("time", "agent", "dof"),
+            np.asarray(result.qd, dtype=float),
+            {"long_name": "generalised velocities", "units": "m/s, rad/s"},
+        ),
+        "euler_desired": (
+            ("time", "agent", "euler"),
+            np.asarray(result.euler_desired, dtype=float),
+            {"long_name": "desired roll, pitch, yaw", "units": "rad"},
+        ),
+        "rotor_thrusts": (
+            ("time", "agent", "rotor"),
+            np.asarray(result.rotor_thrusts, dtype=float),
+            {"long_name": "rotor thrusts after limits", "units": "N"},
+        ),
+        "joint_torques": (
+            ("time", "agent", "joint"),
+            np.asarray(result.joint_torques, dtype=float).reshape(len(time), n, p),
+            {"long_name": "joint torques", "units": "N m"},
+        ),
+        "joint_targets": (
+            ("time", "agent", "joint"),
+            np.asarray(result.joint_targets, dtype=float).reshape(len(time), n, p),
+            {"long_name": "joint targets alpha_d(t)", "units": "rad"},
+        ),
+        "saturated": (
+            ("time", "agent", "rotor"),
+            np.asarray(result.saturated, dtype=bool).astype(np.int8),
+            {"long_name": "rotor at a thrust limit (1) or not (0)"},
+        ),
     }
     joint_saturated = getattr(result, "joint_saturated", None)
     if joint_saturated is not None:
@@ -174,16 +190,19 @@ def to_dataset(result: Any) -> Any:
     if large:  # (T, n, n) would be 8 GB at n = 1000, T = 1000: the closest pair instead
         dmin, pair = pair_minimum(result)
         data["min_pair_distance"] = (
-            ("time",), dmin,
+            ("time",),
+            dmin,
             {"long_name": "smallest distance between two quadrotor centres", "units": "m"},
         )
         data["min_pair"] = (
-            ("time", "pair"), pair.astype(np.int64),
+            ("time", "pair"),
+            pair.astype(np.int64),
             {"long_name": "agents (i < j) of the closest pair, -1 if none"},
         )
     else:
         data["pair_distance"] = (
-            ("time", "agent", "agent2"), np.asarray(result.pair_distances(), dtype=float),
+            ("time", "agent", "agent2"),
+            np.asarray(result.pair_distances(), dtype=float),
             {"long_name": "distance between quadrotor centres", "units": "m"},
         )
     attrs = {
@@ -223,15 +242,23 @@ def _adjacency_attr(adjacency: Any, n: int) -> dict[str, str]:
         vals = dense[rows, cols]
     keep = (rows < cols) & (vals > 0)
     order = np.lexsort((cols[keep], rows[keep]))
-    edges = [[int(i), int(j), float(w)] for i, j, w in
-             zip(rows[keep][order], cols[keep][order], vals[keep][order], strict=True)]
+    edges = [
+        [int(i), int(j), float(w)]
+        for i, j, w in zip(rows[keep][order], cols[keep][order], vals[keep][order], strict=True)
+    ]
     return {"position_edges_json": json.dumps(edges)}
 
 
 # ----------------------------------------------------------------- run folders
 #: What a run (``quadmanip.runfolder.write_run``, ``quadmanip animate``) puts in its folder.
-RUN_OUTPUTS = (SUMMARY_NAME, TRAJECTORIES_NAME, FIGURES_DIR, "animation.mp4", "animation.gif",
-               "animation.html")
+RUN_OUTPUTS = (
+    SUMMARY_NAME,
+    TRAJECTORIES_NAME,
+    FIGURES_DIR,
+    "animation.mp4",
+    "animation.gif",
+    "animation.html",
+)
 
 
 def _exists(path: Path) -> bool:
@@ -251,8 +278,11 @@ def check_parents(out: Path, flag: str, subject: Path | None = None) -> None:
         if _exists(place):
             if place.is_dir():
                 return
-            where = "is a file, not a folder" if place == subject else (
-                f"{place} is a file, so no folder can be made under it")
+            where = (
+                "is a file, not a folder"
+                if place == subject
+                else (f"{place} is a file, so no folder can be made under it")
+            )
             raise QuadmanipInputError(one_line(f"{subject}: {where}; choose another {flag}"))
 
 
@@ -284,8 +314,9 @@ def _probe(folder: Path) -> None:
 
 def _cannot_write(out: Path, flag: str, exc: OSError) -> QuadmanipInputError:
     reason = exc.strerror or type(exc).__name__
-    return QuadmanipInputError(one_line(f"{out}: cannot write there ({reason}); choose "
-                                        f"another {flag}"))
+    return QuadmanipInputError(
+        one_line(f"{out}: cannot write there ({reason}); choose another {flag}")
+    )
 
 
 def _missing_folders(out: Path) -> list[Path]:
@@ -364,23 +395,29 @@ def check_out_dir(
         path = out / name  # in the way of what the run writes, even with overwrite
         if _exists(path) and path.is_dir() != folder:
             kind = "a file" if folder else "a folder"
-            raise QuadmanipInputError(one_line(
-                f"{path}: is {kind}, where the run writes its {name}; move it away or choose "
-                "another --out"
-            ))
+            raise QuadmanipInputError(
+                one_line(
+                    f"{path}: is {kind}, where the run writes its {name}; move it away or choose "
+                    "another --out"
+                )
+            )
     if not overwrite:
         found = _earlier_output(out) if out.is_dir() else None
         if found == SUMMARY_NAME or found == TRAJECTORIES_NAME:
-            raise QuadmanipInputError(one_line(
-                f"{out}: holds an earlier run; pass overwrite=True (--overwrite on the command "
-                "line) to replace it, or choose another folder (--out)"
-            ))
+            raise QuadmanipInputError(
+                one_line(
+                    f"{out}: holds an earlier run; pass overwrite=True (--overwrite on the command "
+                    "line) to replace it, or choose another folder (--out)"
+                )
+            )
         if found is not None:
-            raise QuadmanipInputError(one_line(
-                f"{out}: holds quadmanip output ({found}) but no {SUMMARY_NAME}; pass "
-                "overwrite=True (--overwrite on the command line) to replace it, or choose "
-                "another folder (--out)"
-            ))
+            raise QuadmanipInputError(
+                one_line(
+                    f"{out}: holds quadmanip output ({found}) but no {SUMMARY_NAME}; pass "
+                    "overwrite=True (--overwrite on the command line) to replace it, or choose "
+                    "another folder (--out)"
+                )
+            )
     if create:
         ensure_writable_dir(out, "--out")
     return out
@@ -403,7 +440,5 @@ def load_summary(out_dir: str | os.PathLike[str]) -> dict[str, Any]:
     """The summary.json of a written run."""
     path = Path(out_dir) / SUMMARY_NAME
     if not path.is_file():
-        raise QuadmanipInputError(
-            f"{Path(out_dir)}: no {SUMMARY_NAME} here; is it a run folder?"
-        )
+        raise QuadmanipInputError(f"{Path(out_dir)}: no {SUMMARY_NAME} here; is it a run folder?")
     return json.loads(path.read_text(encoding="utf-8"))

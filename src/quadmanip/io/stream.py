@@ -25,9 +25,20 @@ from typing import Any
 import numpy as np
 
 #: Variables with a time axis that a chunk appends.
-TIME_VARIABLES = ("time", "q", "qd", "euler_desired", "rotor_thrusts", "joint_torques",
-                  "joint_targets", "saturated", "joint_saturated", "min_pair_distance", "min_pair",
-                  "pair_distance")
+TIME_VARIABLES = (
+    "time",
+    "q",
+    "qd",
+    "euler_desired",
+    "rotor_thrusts",
+    "joint_torques",
+    "joint_targets",
+    "saturated",
+    "joint_saturated",
+    "min_pair_distance",
+    "min_pair",
+    "pair_distance",
+)
 
 
 class LazySeries:
@@ -157,8 +168,17 @@ def _head(result: Any) -> Any:
     import dataclasses
 
     fields = {}
-    for name in ("time", "q", "qd", "euler_desired", "rotor_thrusts", "joint_torques",
-                 "joint_targets", "saturated", "joint_saturated"):
+    for name in (
+        "time",
+        "q",
+        "qd",
+        "euler_desired",
+        "rotor_thrusts",
+        "joint_torques",
+        "joint_targets",
+        "saturated",
+        "joint_saturated",
+    ):
         value = getattr(result, name)
         fields[name] = None if value is None else np.asarray(value[0:1])
     extra = dict(result.extra)

@@ -31,10 +31,10 @@ def _sampled(scenario: Scenario, rate: float | None) -> Scenario:
                 "give rate=HZ or set control.rate"
             )
         return scenario
-    if isinstance(rate, bool) or not (isinstance(rate, (int, float)) and math.isfinite(rate)
-                                      and rate > 0.0):
-        raise QuadmanipInputError(f"controller_for: rate must be a number > 0 (Hz), "
-                                  f"got {rate!r}")
+    if isinstance(rate, bool) or not (
+        isinstance(rate, (int, float)) and math.isfinite(rate) and rate > 0.0
+    ):
+        raise QuadmanipInputError(f"controller_for: rate must be a number > 0 (Hz), got {rate!r}")
     control = scenario.control.model_copy(update={"rate": float(rate)})
     return scenario.model_copy(update={"control": control})
 

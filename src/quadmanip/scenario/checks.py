@@ -60,16 +60,19 @@ def check_parts(scn: Scenario) -> None:
         raise ScenarioError(
             "faults.disturbance.options",
             "the built-in wind takes its settings from [faults.wind]; remove options, or "
-            "set faults.disturbance.kind to a disturbance that takes them")
+            "set faults.disturbance.kind to a disturbance that takes them",
+        )
     wind = faults.wind
     if kind != "wind" and wind.active:
-        which = ("velocity" if any(wind.velocity) else "gusts" if wind.gusts
-                 else "turbulence.intensity")
+        which = (
+            "velocity" if any(wind.velocity) else "gusts" if wind.gusts else "turbulence.intensity"
+        )
         raise ScenarioError(
             f"faults.wind.{which}",
             f"sets the built-in wind, but faults.disturbance.kind = '{kind}' replaces it; "
             "set kind = 'wind', or leave the wind at rest ([faults.wind.drag] still gives "
-            "the bodies' drag)")
+            "the bodies' drag)",
+        )
     try:
         if av.enabled:
             make_filter(av.kind, av.detection_radius, av.safe_distance, av.options)
@@ -131,19 +134,23 @@ def check_graph(scn: Scenario, field: str, cfg: GraphConfig) -> None:
 
     n = scn.n_agents
     params = parameters(cfg.topology)  # a registered name: the schema checked it
-    fixes = {"adjacency": f"give an {n} x {n} matrix of weights, one row per agent",
-             "k": f"give an integer in 1..{max(1, n - 1)}"}
+    fixes = {
+        "adjacency": f"give an {n} x {n} matrix of weights, one row per agent",
+        "k": f"give an integer in 1..{max(1, n - 1)}",
+    }
     for key, fix in fixes.items():
         given = getattr(cfg, key) is not None
         if params.get(key) and not given:
             raise ScenarioError(
-                f"{field}.{key}", f"is required when topology = '{cfg.topology}'; {fix}")
+                f"{field}.{key}", f"is required when topology = '{cfg.topology}'; {fix}"
+            )
         if given and key not in params:
             users = " or ".join(f"'{u}'" for u in takers(key))
             raise ScenarioError(
                 f"{field}.{key}",
                 f"is given but topology = '{cfg.topology}' does not use it; "
-                + (f"set topology = {users} to use it, or " if users else "") + f"remove {key}",
+                + (f"set topology = {users} to use it, or " if users else "")
+                + f"remove {key}",
             )
     if cfg.adjacency is not None:
         _check_adjacency_size(field, cfg.adjacency, n)
@@ -156,8 +163,11 @@ def check_graph(scn: Scenario, field: str, cfg: GraphConfig) -> None:
     positions = np.asarray([a.position for a in scn.agents], dtype=float)
     try:
         topology = make_topology(
-            cfg.topology, cfg.weight if cfg.weight > 0 else 1.0, k=cfg.k,
-            adjacency=cfg.adjacency, options=cfg.options,
+            cfg.topology,
+            cfg.weight if cfg.weight > 0 else 1.0,
+            k=cfg.k,
+            adjacency=cfg.adjacency,
+            options=cfg.options,
         )
         _check_supported(field, cfg.topology, topology)
         adjacency = adjacency_of(topology, positions, cfg.topology)
@@ -168,14 +178,16 @@ def check_graph(scn: Scenario, field: str, cfg: GraphConfig) -> None:
         sub = head.split("/")[-1].partition(".")[2] if sep else ""
         if sub and sub.partition(".")[0] not in GraphConfig.model_fields and sub in cfg.options:
             sub = f"options.{sub}"  # a built-in's option named as its Python argument
-        raise ScenarioError(f"{field}.{sub}" if sub else field, detail if sep else str(exc)) \
-            from None
+        raise ScenarioError(
+            f"{field}.{sub}" if sub else field, detail if sep else str(exc)
+        ) from None
     count, labels = connected_components(adjacency, directed=False)
     if count > 1:
         groups = [sorted(np.flatnonzero(labels == c).tolist()) for c in np.unique(labels)]
         shown = " | ".join("{" + ", ".join(map(str, g)) + "}" for g in groups)
-        where = "adjacency" if cfg.adjacency is not None else "k" if cfg.k is not None \
-            else "topology"
+        where = (
+            "adjacency" if cfg.adjacency is not None else "k" if cfg.k is not None else "topology"
+        )
         raise ScenarioError(
             f"{field}.{where}",
             f"the graph is not connected: agents {shown} never exchange information, so "

@@ -59,12 +59,10 @@ def _field_of(message: str) -> tuple[str, str, str]:
     if head is None:
         return "", "", message
     shown = message[: head.end() - 2]
-    return shown, head.group(1), message[head.end():]
+    return shown, head.group(1), message[head.end() :]
 
 
-def emit(
-    caught: list[warnings.WarningMessage], label: str, where: Where, preset: str
-) -> None:
+def emit(caught: list[warnings.WarningMessage], label: str, where: Where, preset: str) -> None:
     """Issue the collected warnings again, located in the scenario file ``label``."""
     for record in caught:
         category = record.category
@@ -83,6 +81,9 @@ def emit(
         place = " (override)" if override else (f" (line {line})" if line is not None else "")
         head = f"{label}: {shown}{place}" if shown else label
         warnings.warn_explicit(
-            one_line(f"{head}: {detail}"), category, filename=label, lineno=line or 1,
+            one_line(f"{head}: {detail}"),
+            category,
+            filename=label,
+            lineno=line or 1,
             module=label,
         )

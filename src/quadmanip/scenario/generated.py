@@ -80,8 +80,13 @@ def swarm_positions(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
     starts[:, 2] += 5.0
     goal = _lattice(n, SPACING)
     turn = math.radians(30.0)
-    rot = np.array([[math.cos(turn), -math.sin(turn), 0.0],
-                    [math.sin(turn), math.cos(turn), 0.0], [0.0, 0.0, 1.0]])
+    rot = np.array(
+        [
+            [math.cos(turn), -math.sin(turn), 0.0],
+            [math.sin(turn), math.cos(turn), 0.0],
+            [0.0, 0.0, 1.0],
+        ]
+    )
     goal = goal @ rot.T
     offsets = goal[_match(starts, goal)]
     return starts, offsets
@@ -112,8 +117,7 @@ def swarm(n: int = DEFAULT_AGENTS, seed: int = 0) -> dict[str, Any]:
         "seed": seed,
         "robot": {"preset": "physical"},
         "agents": [
-            {"position": [round(float(v), 6) for v in s],
-             "offset": [round(float(v), 6) for v in o]}
+            {"position": [round(float(v), 6) for v in s], "offset": [round(float(v), 6) for v in o]}
             for s, o in zip(starts, offsets, strict=True)
         ],
         "graph": {"topology": "k_nearest", "k": k, "weight": 0.3},

@@ -51,10 +51,13 @@ def check_file_size(label: str, path: Path, what: str = "scenario") -> None:
     except OSError:
         return  # reading it will say what is wrong
     if size > MAX_FILE_BYTES:
-        raise QuadmanipInputError(one_line(
-            f"{label}: the file is {size / 2**20:.1f} MB, over the {MAX_FILE_BYTES / 2**20:g} MB "
-            f"a {what} file may have (one is a few kB); give the {what} file itself"
-        ))
+        raise QuadmanipInputError(
+            one_line(
+                f"{label}: the file is {size / 2**20:.1f} MB, "
+                f"over the {MAX_FILE_BYTES / 2**20:g} MB "
+                f"a {what} file may have (one is a few kB); give the {what} file itself"
+            )
+        )
 
 
 def deep_bracket(text: str) -> tuple[int, int] | None:
@@ -148,8 +151,14 @@ def _field_part(loc: Loc) -> Loc:
     return loc
 
 
-def check_depth(raw: Any, *, label: str | None = None, text: str | None = None,
-                prefix: Loc = (), override: bool = False) -> None:
+def check_depth(
+    raw: Any,
+    *,
+    label: str | None = None,
+    text: str | None = None,
+    prefix: Loc = (),
+    override: bool = False,
+) -> None:
     """Refuse ``raw`` if it nests deeper than :data:`MAX_DEPTH` (a :class:`ScenarioError`).
 
     ``prefix`` is where ``raw`` sits in the scenario (an override's path); ``text`` is the
@@ -160,5 +169,6 @@ def check_depth(raw: Any, *, label: str | None = None, text: str | None = None,
         return
     field = prefix if override and prefix else _field_part((*prefix, *loc))
     line = None if override else locate_line(text, field)
-    raise ScenarioError(dotted_path(field), _too_deep("tables or arrays"), file=label, line=line,
-                        override=override)
+    raise ScenarioError(
+        dotted_path(field), _too_deep("tables or arrays"), file=label, line=line, override=override
+    )

@@ -123,13 +123,18 @@ def _read_source(name_or_path: str | Path) -> tuple[str, str]:
         ) from None
     label = str(path)
     if not path.exists():
-        plain_name = isinstance(name_or_path, str) and "/" not in name_or_path and (
-            "\\" not in name_or_path
-        ) and path.suffix == ""
+        plain_name = (
+            isinstance(name_or_path, str)
+            and "/" not in name_or_path
+            and ("\\" not in name_or_path)
+            and path.suffix == ""
+        )
         if plain_name:
             close = difflib.get_close_matches(str(name_or_path), _scenario_names(), n=1)
-            fix = f"did you mean '{close[0]}'?" if close else (
-                f"use one of {', '.join(_scenario_names())} or a path to a .toml file"
+            fix = (
+                f"did you mean '{close[0]}'?"
+                if close
+                else (f"use one of {', '.join(_scenario_names())} or a path to a .toml file")
             )
             raise QuadmanipInputError(
                 _one_line(f"{label}: no such built-in scenario or file; {fix}")
@@ -177,7 +182,7 @@ def _parse(label: str, text: str) -> dict:
         raise QuadmanipInputError(
             _one_line(
                 f"{label}:{where}: not valid TOML: {exc}; fix the syntax there "
-                '(key = value, strings in double quotes, [table] headers)'
+                "(key = value, strings in double quotes, [table] headers)"
             )
         ) from None
     if not raw:

@@ -54,8 +54,9 @@ def apply_overrides(raw: dict, overrides: Mapping[str, Any] | None) -> dict:
 def _set_path(root: dict, key: Any, value: Any) -> None:
     if not isinstance(key, str) or not key.strip() or any(p == "" for p in key.split(".")):
         raise ScenarioError(
-            str(key), "is not a dotted key path; write it like 'graph.weight' or "
-            "'agents.0.position'", override=True,
+            str(key),
+            "is not a dotted key path; write it like 'graph.weight' or 'agents.0.position'",
+            override=True,
         )
     parts = [p.strip() for p in key.split(".")]
     container: Any = root
@@ -74,9 +75,11 @@ def _set_path(root: dict, key: Any, value: Any) -> None:
                 )
             if not isinstance(container, dict):
                 raise ScenarioError(
-                    key, f"'{here}' is not a table in the scenario "
+                    key,
+                    f"'{here}' is not a table in the scenario "
                     f"(it is {show_value(container)}); "
-                    f"override '{here}' as a whole", override=True,
+                    f"override '{here}' as a whole",
+                    override=True,
                 )
             child = fields[part].annotation
             if last:
@@ -89,28 +92,34 @@ def _set_path(root: dict, key: Any, value: Any) -> None:
                     container[part] = list(fields[part].default)
                 else:
                     raise ScenarioError(
-                        key, f"'{dotted_path([*walked, part])}' is not set in the scenario, so it "
-                        "has no entries to index; override it as a whole", override=True,
+                        key,
+                        f"'{dotted_path([*walked, part])}' is not set in the scenario, so it "
+                        "has no entries to index; override it as a whole",
+                        override=True,
                     )
             container = container[part]
             tp = child
         elif is_sequence_type(utp):
             if not isinstance(container, list):
                 raise ScenarioError(
-                    key, f"'{here}' is not a list in the scenario (it is {show_value(container)}); "
-                    f"override '{here}' as a whole", override=True,
+                    key,
+                    f"'{here}' is not a list in the scenario (it is {show_value(container)}); "
+                    f"override '{here}' as a whole",
+                    override=True,
                 )
             n = len(container)
             if not part.isdigit():
                 raise ScenarioError(
-                    key, f"'{part}' is not a list index for '{here}'; use an integer "
-                    f"0..{n - 1}", override=True,
+                    key,
+                    f"'{part}' is not a list index for '{here}'; use an integer 0..{n - 1}",
+                    override=True,
                 )
             index = int(part)
             if index >= n:
                 raise ScenarioError(
-                    key, f"index {index} is out of range: '{here}' has {n} entries; "
-                    f"use 0..{n - 1}", override=True,
+                    key,
+                    f"index {index} is out of range: '{here}' has {n} entries; use 0..{n - 1}",
+                    override=True,
                 )
             child = child_type(utp, index)
             if last:
@@ -122,7 +131,8 @@ def _set_path(root: dict, key: Any, value: Any) -> None:
             tp = child
         else:
             raise ScenarioError(
-                key, f"'{here}' is a single value, not a table or list; stop the path at "
-                f"'{here}'", override=True,
+                key,
+                f"'{here}' is a single value, not a table or list; stop the path at '{here}'",
+                override=True,
             )
         walked.append(part)

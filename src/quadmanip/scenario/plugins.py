@@ -26,8 +26,12 @@ def _absolute(path: str | Path, folder: Path) -> Path:
     return (file if file.is_absolute() else folder / file).resolve()
 
 
-def load_plugins(raw: dict[str, Any], folder: Path | None, extra: Iterable[str | Path] = (),
-                 extra_field: str = "plugins") -> None:
+def load_plugins(
+    raw: dict[str, Any],
+    folder: Path | None,
+    extra: Iterable[str | Path] = (),
+    extra_field: str = "plugins",
+) -> None:
     """Load ``raw["plugins"]`` (relative to ``folder``) and ``extra``; store absolute paths.
 
     ``folder`` is None for a built-in scenario, which may not list plugins of its own.
@@ -36,13 +40,15 @@ def load_plugins(raw: dict[str, Any], folder: Path | None, extra: Iterable[str |
     listed = raw.get("plugins", [])
     if not isinstance(listed, list) or not all(isinstance(p, str) for p in listed):
         raise ScenarioError(
-            "plugins", f"expected a list of file paths, got {show_value(listed)}; write "
-            'plugins = ["my_topology.py"] (relative to the scenario file)'
+            "plugins",
+            f"expected a list of file paths, got {show_value(listed)}; write "
+            'plugins = ["my_topology.py"] (relative to the scenario file)',
         )
     if listed and folder is None:
         raise ScenarioError(
-            "plugins", "a built-in scenario loads no plugin files of its own; give them with "
-            "--plugin FILE (plugins=[...] in Python), or save the scenario as a file of yours"
+            "plugins",
+            "a built-in scenario loads no plugin files of its own; give them with "
+            "--plugin FILE (plugins=[...] in Python), or save the scenario as a file of yours",
         )
     loaded: list[str] = []
     for i, entry in enumerate(listed):
@@ -73,7 +79,6 @@ def _load(file: Path, field: str) -> str:
     return str(file)
 
 
-
 def check_listed(scn: Any) -> None:
     """Each part the scenario names from a plugin file comes from one it lists.
 
@@ -84,10 +89,12 @@ def check_listed(scn: Any) -> None:
     from quadmanip.registry import plugin_file
 
     listed = set(scn.plugins)
-    named = [("graph.topology", "topology", scn.graph.topology),
-             ("control.law", "law", scn.control.law),
-             ("avoidance.kind", "safety", scn.avoidance.kind),
-             ("faults.disturbance.kind", "disturbance", scn.faults.disturbance.kind)]
+    named = [
+        ("graph.topology", "topology", scn.graph.topology),
+        ("control.law", "law", scn.control.law),
+        ("avoidance.kind", "safety", scn.avoidance.kind),
+        ("faults.disturbance.kind", "disturbance", scn.faults.disturbance.kind),
+    ]
     if scn.velocity_graph is not None:
         named.append(("velocity_graph.topology", "topology", scn.velocity_graph.topology))
     for field, kind, name in named:

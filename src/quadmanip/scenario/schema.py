@@ -88,11 +88,14 @@ class RobotConfig(_Strict):
     component: bool = False
     strict: bool = False  # the paper preset's impossible inertia becomes an error
     thrust_min: Thrust | None = Field(
-        default=None, description=f"per-rotor lower thrust limit (overrides the preset's), {_F}")
+        default=None, description=f"per-rotor lower thrust limit (overrides the preset's), {_F}"
+    )
     thrust_max: Thrust | None = Field(
-        default=None, description=f"per-rotor upper thrust limit (overrides the preset's), {_F}")
+        default=None, description=f"per-rotor upper thrust limit (overrides the preset's), {_F}"
+    )
     joint_torque_limit: Torque | None = Field(
-        default=None, description=f"|u_α| bound, {span(0, FORCE_MAX, 'N·m', open_lo=True)}")
+        default=None, description=f"|u_α| bound, {span(0, FORCE_MAX, 'N·m', open_lo=True)}"
+    )
 
 
 class AgentConfig(_Strict):
@@ -100,13 +103,16 @@ class AgentConfig(_Strict):
 
     position: PositionVec = Field(description=f"initial [x, y, z], each in {_L}")
     offset: PositionVec = Field(
-        default=(0.0, 0.0, 0.0), description=f"formation offset δ_i, each in {_L}")
+        default=(0.0, 0.0, 0.0), description=f"formation offset δ_i, each in {_L}"
+    )
     euler: AngleVec = Field(default=(0.0, 0.0, 0.0), description=f"initial [φ, θ, ψ], each in {_A}")
     velocity: SpeedVec = Field(default=(0.0, 0.0, 0.0), description=f"initial ṗ, each in {_V}")
     joints: list[Angle] | None = Field(
-        default=None, description=f"initial α, one per joint, each in {_A} (default: zeros)")
+        default=None, description=f"initial α, one per joint, each in {_A} (default: zeros)"
+    )
     joint_target: list[Angle] | None = Field(
-        default=None, description=f"α_d after the switch-on time, each in {_A} (default: zeros)")
+        default=None, description=f"α_d after the switch-on time, each in {_A} (default: zeros)"
+    )
 
 
 class GraphConfig(_Strict):
@@ -119,9 +125,11 @@ class GraphConfig(_Strict):
         default=None, description=f"topology = 'custom': n x n weights, each in {span(0, GAIN_MAX)}"
     )
     k: int | None = Field(
-        default=None, ge=1, le=10**6, description="topology = 'k_nearest': in [1, n - 1]")
+        default=None, ge=1, le=10**6, description="topology = 'k_nearest': in [1, n - 1]"
+    )
     options: dict[str, Any] = Field(
-        default={}, description="the topology's other options, e.g. center for 'star'")
+        default={}, description="the topology's other options, e.g. center for 'star'"
+    )
 
 
 class AvoidanceConfig(_Strict):
@@ -130,13 +138,15 @@ class AvoidanceConfig(_Strict):
     r is also the collision distance of every run."""
 
     detection_radius: Length = Field(
-        description=f"R, {span(0, LENGTH_MAX, 'm', open_lo=True)}, > safe_distance")
+        description=f"R, {span(0, LENGTH_MAX, 'm', open_lo=True)}, > safe_distance"
+    )
     safe_distance: Length = Field(description=f"r, {span(0, LENGTH_MAX, 'm', open_lo=True)}")
     enabled: bool = True
     # a registered safety filter: "apf" (42)-(43), or a plugin's (quadmanip.control.safety)
     kind: SafetyName = "apf"
     options: dict[str, Any] = Field(
-        default={}, description="the filter's other options, e.g. gain for a plugin's")
+        default={}, description="the filter's other options, e.g. gain for a plugin's"
+    )
 
 
 class GainsConfig(_Strict):
@@ -147,9 +157,11 @@ class GainsConfig(_Strict):
     lambda_phi: GainVec = Field(default=(20.0, 20.0, 20.0), description=f"Λ_φ, each in {_GAIN}")
     k_alpha1: list[Gain] = Field(default=[5.0, 5.0], description=f"K¹_α per joint, each in {_GAIN}")
     k_alpha2: list[GainOrZero] = Field(
-        default=[2.0, 2.0], description=f"K²_α per joint, each in {span(0, GAIN_MAX)}")
+        default=[2.0, 2.0], description=f"K²_α per joint, each in {span(0, GAIN_MAX)}"
+    )
     lambda_alpha: list[Gain] = Field(
-        default=[10.0, 10.0], description=f"Λ_α per joint, each in {_GAIN}")
+        default=[10.0, 10.0], description=f"Λ_α per joint, each in {_GAIN}"
+    )
 
 
 class ControlConfig(_Strict):
@@ -162,12 +174,14 @@ class ControlConfig(_Strict):
     # a registered law: "simplified" (76)-(78), "full" (45)/(64)/(72), or a plugin's
     law: LawName = "simplified"
     rate: Rate | None = Field(
-        default=None, description=f"Hz, {span(0, RATE_MAX, open_lo=True)}; none: continuous")
+        default=None, description=f"Hz, {span(0, RATE_MAX, open_lo=True)}; none: continuous"
+    )
     desired_rate: Literal["filtered", "zero"] = "filtered"
     filter_time_constant: Duration = Field(default=0.05, description=f"τ of φ̇_d's filter, {_T_POS}")
     attitude_feedforward: bool = False  # add φ̇_d to φ̇_r (63) and φ̈_d to φ̈_r (errata 13)
     consensus_soft_start: Time = Field(
-        default=0.0, description=f"soft-start time, {_T}; 0 = the paper's step at t = 0")
+        default=0.0, description=f"soft-start time, {_T}; 0 = the paper's step at t = 0"
+    )
 
 
 class JointReferenceConfig(_Strict):
@@ -183,9 +197,11 @@ class SolverConfig(_Strict):
 
     method: Literal["LSODA", "BDF", "Radau", "RK45", "DOP853", "RK4"] = "LSODA"
     rtol: RelTol = Field(
-        default=1e-6, description=f"relative tolerance, {span(0, RTOL_MAX, open_lo=True)}")
+        default=1e-6, description=f"relative tolerance, {span(0, RTOL_MAX, open_lo=True)}"
+    )
     atol: AbsTol = Field(
-        default=1e-8, description=f"absolute tolerance, {span(0, ATOL_MAX, open_lo=True)}")
+        default=1e-8, description=f"absolute tolerance, {span(0, ATOL_MAX, open_lo=True)}"
+    )
     max_step: Step = Field(default=0.05, description=f"largest solver step, {_STEP}")
     dt: Step = Field(default=1e-3, description=f"fixed plant step (sampled runs and RK4), {_STEP}")
     # "compiled": the C kernels (quadmanip.sim.fast.native); "casadi-vm": the same CasADi
@@ -238,15 +254,20 @@ class SensingConfig(_Strict):
     """
 
     position_noise: LengthOrZero = Field(
-        default=0.0, description=f"σ on p, {span(0, LENGTH_MAX, 'm')}")
+        default=0.0, description=f"σ on p, {span(0, LENGTH_MAX, 'm')}"
+    )
     velocity_noise: SpeedOrZero = Field(default=0.0, description=f"σ on ṗ, {_SPEED0}")
     attitude_noise: NoiseAngle = Field(
-        default=0.0, description=f"σ on φ, θ, ψ, {span(0, NOISE_ANGLE_MAX, 'rad')}")
-    noise_rate: EventRate = Field(
-        default=50.0, description=f"noise knots per s, {_EVENTS}")
-    range: Length | None = Field(default=None, description=(
-        f"avoidance senses only agents this close, {span(0, LENGTH_MAX, 'm', open_lo=True)} "
-        "(default R)"))
+        default=0.0, description=f"σ on φ, θ, ψ, {span(0, NOISE_ANGLE_MAX, 'rad')}"
+    )
+    noise_rate: EventRate = Field(default=50.0, description=f"noise knots per s, {_EVENTS}")
+    range: Length | None = Field(
+        default=None,
+        description=(
+            f"avoidance senses only agents this close, {span(0, LENGTH_MAX, 'm', open_lo=True)} "
+            "(default R)"
+        ),
+    )
 
 
 class GustConfig(_Strict):
@@ -267,7 +288,8 @@ class TurbulenceConfig(_Strict):
     intensity: SpeedOrZero = Field(default=0.0, description=f"σ per axis, {_SPEED0}")
     correlation_time: Duration = Field(default=2.0, description=f"T, {_T_POS}")
     correlation_length: Length = Field(
-        default=10.0, description=f"L, {span(0, LENGTH_MAX, 'm', open_lo=True)}")
+        default=10.0, description=f"L, {span(0, LENGTH_MAX, 'm', open_lo=True)}"
+    )
     components: int = Field(default=48, ge=1, le=1000, description="sinusoids per axis, [1, 1000]")
 
 
@@ -302,7 +324,8 @@ class DisturbanceConfig(_Strict):
 
     kind: DisturbanceName = "wind"
     options: dict[str, Any] = Field(
-        default={}, description="the disturbance's options (not for kind = 'wind')")
+        default={}, description="the disturbance's options (not for kind = 'wind')"
+    )
 
 
 class ActuatorFaultsConfig(_Strict):
@@ -311,7 +334,8 @@ class ActuatorFaultsConfig(_Strict):
     thrust_min: Thrust | None = Field(default=None, description=f"per-rotor lower bound, {_F}")
     thrust_max: Thrust | None = Field(default=None, description=f"per-rotor upper bound, {_F}")
     joint_torque_limit: Torque | None = Field(
-        default=None, description=f"|u_α| bound, {span(0, FORCE_MAX, 'N·m', open_lo=True)}")
+        default=None, description=f"|u_α| bound, {span(0, FORCE_MAX, 'N·m', open_lo=True)}"
+    )
 
     @property
     def active(self) -> bool:
@@ -330,13 +354,14 @@ class FaultsConfig(_Strict):
     """
 
     seed: Seed | None = Field(
-        default=None, description="an integer in [-2^63, 2^64 - 1]; default: the scenario's seed")
+        default=None, description="an integer in [-2^63, 2^64 - 1]; default: the scenario's seed"
+    )
     edge_loss: list[EdgeLossConfig] = []
     message_delay: Time = Field(default=0.0, description=f"{_T}")
     drop_probability: Probability = Field(
-        default=0.0, description="per message, per directed edge, in [0, 1]")
-    message_rate: EventRate = Field(default=50.0, description=(
-        f"continuous runs, {_EVENTS}"))
+        default=0.0, description="per message, per directed edge, in [0, 1]"
+    )
+    message_rate: EventRate = Field(default=50.0, description=(f"continuous runs, {_EVENTS}"))
     agent_failure: list[AgentFailureConfig] = []
     sensing: SensingConfig = SensingConfig()
     wind: WindConfig = WindConfig()
@@ -432,8 +457,13 @@ class Scenario(_Strict):
             pairs = (("position", self.graph), ("velocity", self.velocity_graph_or_default))
             for label, cfg in pairs:
                 graphs[label] = make_graph(
-                    cfg.topology, len(self.agents), cfg.weight, adjacency=cfg.adjacency,
-                    positions=positions, k=cfg.k, options=cfg.options,
+                    cfg.topology,
+                    len(self.agents),
+                    cfg.weight,
+                    adjacency=cfg.adjacency,
+                    positions=positions,
+                    k=cfg.k,
+                    options=cfg.options,
                 ).adjacency
         except QuadmanipInputError:
             return  # the graph itself is wrong: the loader's graph checks say so

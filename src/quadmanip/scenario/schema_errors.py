@@ -50,8 +50,7 @@ _HINTS = {
     "output.sample_dt": f"give a logging period in s, {_STEPS}, e.g. sample_dt = 0.02",
     "avoidance.detection_radius": "give the detection radius R in m, larger than "
     f"safe_distance and at most {LENGTH_MAX:g}, e.g. 8.0",
-    "avoidance.safe_distance": "give the safe distance r in m, 0 < r < detection_radius, "
-    "e.g. 2.0",
+    "avoidance.safe_distance": "give the safe distance r in m, 0 < r < detection_radius, e.g. 2.0",
     "agents": "give one [[agents]] table per robot, each with position = [x, y, z]",
     "agents.position": f"give [x, y, z] in m, each within ±{LENGTH_MAX:g}, e.g. [0.0, 0.0, 5.0]",
     "agents.offset": "give the formation offset δ_i as [x, y, z] in m, each within "

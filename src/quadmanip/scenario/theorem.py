@@ -67,8 +67,7 @@ def check_theorem_gains(scn: Any, gains: Any) -> None:
         f"joint {j} has K¹_α − λ_max·K²_α = {k1[j]:g} − {lam:.4g}·{k2[j]:g} = {margin[j]:.4g} ≤ 0"
         for j in bad
     ]
-    fixes = [f"k_alpha1[{j}] > {lam * k2[j]:.4g} or k_alpha2[{j}] < {k1[j] / lam:.4g}"
-             for j in bad]
+    fixes = [f"k_alpha1[{j}] > {lam * k2[j]:.4g} or k_alpha2[{j}] < {k1[j] / lam:.4g}" for j in bad]
     warnings.warn(
         f"gains.k_alpha1/k_alpha2: {'; '.join(parts)}, breaking Theorem 4.4's condition "
         f"K¹_α − λ_max(A)·K²_α > 0 on the arm-coupling graph (graph A, {graph} of "

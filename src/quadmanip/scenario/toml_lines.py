@@ -69,7 +69,7 @@ def line_index(text: str) -> dict[tuple, int]:
             for part in _key_parts(key.group(1)):
                 path = path + (part,)
                 lines.setdefault(path, number)
-            rest = line[key.end():]
+            rest = line[key.end() :]
             for quote in ('"""', "'''"):
                 if rest.count(quote) % 2 == 1:
                     in_string = quote

@@ -54,11 +54,14 @@ class TeamController:
 
     def __init__(self, team: FastTeam, filtered_rate: bool = True) -> None:
         if team.mode != "sampled" or team.period is None:
-            raise ValueError("TeamController: the team must be built in 'sampled' mode "
-                             "with a control period")
+            raise ValueError(
+                "TeamController: the team must be built in 'sampled' mode with a control period"
+            )
         if team.faults is not None:
-            raise ValueError("TeamController: the team carries faults (simulate()'s "
-                             "stages); the public controller is the fault-free one")
+            raise ValueError(
+                "TeamController: the team carries faults (simulate()'s "
+                "stages); the public controller is the fault-free one"
+            )
         self.team = team
         self.filtered_rate = bool(filtered_rate)
         self.period = float(team.period)
@@ -77,8 +80,9 @@ class TeamController:
         return 1.0 / self.period
 
     def __repr__(self) -> str:
-        return (f"TeamController({self.n_agents} agents, law {self.team.law_name!r}, "
-                f"{self.rate:g} Hz)")
+        return (
+            f"TeamController({self.n_agents} agents, law {self.team.law_name!r}, {self.rate:g} Hz)"
+        )
 
     # ------------------------------------------------------------------ helpers
     def _state(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
@@ -86,8 +90,10 @@ class TeamController:
         q = np.asarray(q, dtype=float)
         qd = np.asarray(qd, dtype=float)
         if q.shape != shape or qd.shape != shape:
-            raise ValueError(f"q and qd must be {shape} (agents × [x, y, z, φ, θ, ψ, α…]), "
-                             f"got {q.shape} and {qd.shape}")
+            raise ValueError(
+                f"q and qd must be {shape} (agents × [x, y, z, φ, θ, ψ, α…]), "
+                f"got {q.shape} and {qd.shape}"
+            )
         return np.ascontiguousarray(np.concatenate([q, qd], axis=1))
 
     def _pairs(self, x: np.ndarray) -> Pairs:
@@ -103,8 +109,9 @@ class TeamController:
             return None
         law = np.asarray(memory.law, dtype=float)
         if law.shape != (self.n_agents, self.memory_size):
-            raise ValueError(f"memory.law must be {(self.n_agents, self.memory_size)}, "
-                             f"got {law.shape}")
+            raise ValueError(
+                f"memory.law must be {(self.n_agents, self.memory_size)}, got {law.shape}"
+            )
         return np.ascontiguousarray(law)
 
     # ------------------------------------------------------------------ the interface
@@ -127,8 +134,9 @@ class TeamController:
             euler = np.array(first.control.euler_desired, dtype=float)
         return ControllerMemory(euler_filter=euler, law=law)
 
-    def __call__(self, t: float, q: np.ndarray, qd: np.ndarray,
-                 memory: ControllerMemory) -> Command:
+    def __call__(
+        self, t: float, q: np.ndarray, qd: np.ndarray, memory: ControllerMemory
+    ) -> Command:
         """The command at time t for the team at (q, q̇), each (n, n_dof), and the memory
         for the next sample (``Command.memory_next``)."""
         x = self._state(q, qd)
@@ -144,8 +152,7 @@ class TeamController:
         else:
             sig, law_next, _ = team.law_step(t, x, None, self._par_off, pairs, law_in)
             z_next = z.copy()
-        law = (np.zeros((self.n_agents, 0)) if law_next is None
-               else np.array(law_next, dtype=float))
+        law = np.zeros((self.n_agents, 0)) if law_next is None else np.array(law_next, dtype=float)
         return _command(sig, ControllerMemory(euler_filter=z_next, law=law))
 
 
@@ -173,8 +180,9 @@ class CompiledPlant:
     another). In C, or in CasADi's VM without a C compiler (as the fast path).
     """
 
-    def __init__(self, spec: AerialManipulatorSpec, plant_dt: float = 1e-3,
-                 law: str = "simplified") -> None:
+    def __init__(
+        self, spec: AerialManipulatorSpec, plant_dt: float = 1e-3, law: str = "simplified"
+    ) -> None:
         if not plant_dt > 0.0:
             raise ValueError(f"plant_dt must be > 0, got {plant_dt!r}")
         from quadmanip.control.laws import law_source_key
@@ -194,6 +202,5 @@ class CompiledPlant:
         if state.n_dof != self.n_dof:
             raise ValueError(f"state has {state.n_dof} coordinates, the robot {self.n_dof}")
         count, h = substeps(float(dt), self.plant_dt)
-        x = self._library.rk4(state.as_array(), command.thrusts, command.joint_torques,
-                              h, count)
+        x = self._library.rk4(state.as_array(), command.thrusts, command.joint_torques, h, count)
         return TeamState.from_array(x)

@@ -21,8 +21,15 @@ from quadmanip.errors import PhysicalConsistencyWarning
 from quadmanip.model import AerialManipulator, AerialManipulatorSpec, presets
 
 __all__ = [
-    "PRESETS", "SampledRateWarning", "initial_conditions", "loop_rate", "per_joint",
-    "robot_for", "robot_spec", "team_parameters", "warn_if_rate_too_slow",
+    "PRESETS",
+    "SampledRateWarning",
+    "initial_conditions",
+    "loop_rate",
+    "per_joint",
+    "robot_for",
+    "robot_spec",
+    "team_parameters",
+    "warn_if_rate_too_slow",
 ]
 
 PRESETS = {

@@ -14,7 +14,12 @@ import numpy as np
 import scipy.integrate as si
 
 __all__ = [
-    "SOLVERS", "Progress", "RK4Stepper", "ScipyStepper", "Stepper", "first_bad_time",
+    "SOLVERS",
+    "Progress",
+    "RK4Stepper",
+    "ScipyStepper",
+    "Stepper",
+    "first_bad_time",
     "sample_times",
 ]
 

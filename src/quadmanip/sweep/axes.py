@@ -33,8 +33,19 @@ from quadmanip.sweep.values import (
 
 __all__ = ["AXIS_KEYS", "Axis", "check_size", "flatten_axes", "grid", "parse_axis"]
 
-AXIS_KEYS = {"values", "range", "logrange", "random", "low", "high", "mean", "std", "count",
-             "also", "zip"}
+AXIS_KEYS = {
+    "values",
+    "range",
+    "logrange",
+    "random",
+    "low",
+    "high",
+    "mean",
+    "std",
+    "count",
+    "also",
+    "zip",
+}
 _AXIS_KINDS = ("values", "range", "logrange", "random")
 _RANDOM = ("uniform", "loguniform", "normal", "integers")
 
@@ -113,7 +124,8 @@ def check_size(label: str, axes: Mapping[str, Any], repetitions: Any) -> None:
     shown = " × ".join(factors[:8]) + (" × …" if len(factors) > 8 else "")
     grid_text = f"{shown} grid points × " if factors else ""
     raise spec_error(
-        label, "axes" if points > MAX_RUNS else "repetitions.count",
+        label,
+        "axes" if points > MAX_RUNS else "repetitions.count",
         f"the sweep would have {show_big(total)} runs ({grid_text}{show_big(reps)} "
         f"repetition{'s' if reps != 1 else ''}); at most {MAX_RUNS} runs per sweep: use fewer "
         "values or split it into several sweeps",
@@ -129,8 +141,9 @@ def _axis_rng(seed: int, path: str) -> np.random.Generator:
 def _spaced(label: str, where: str, kind: str, raw: Any) -> list[Any]:
     spec = raw[kind]
     if not isinstance(spec, list) or len(spec) != 3:
-        raise spec_error(label, f"{where}.{kind}",
-                         f"must be [start, stop, num], got {show_value(spec)}")
+        raise spec_error(
+            label, f"{where}.{kind}", f"must be [start, stop, num], got {show_value(spec)}"
+        )
     start = finite_number(label, f"{where}.{kind}", spec[0], "start")
     stop = finite_number(label, f"{where}.{kind}", spec[1], "stop")
     num = check_count(label, f"{where}.{kind}[2] (num)", spec[2], maximum=MAX_RUNS)
@@ -144,16 +157,20 @@ def _spaced(label: str, where: str, kind: str, raw: Any) -> list[Any]:
 def _drawn(label: str, where: str, path: str, raw: Any, seed: int) -> list[Any]:
     dist = raw["random"]
     if dist not in _RANDOM:
-        raise spec_error(label, f"{where}.random", f"must be one of {', '.join(_RANDOM)}, "
-                   f"got {show_value(dist)}")
+        raise spec_error(
+            label, f"{where}.random", f"must be one of {', '.join(_RANDOM)}, got {show_value(dist)}"
+        )
     if "count" not in raw:
         raise spec_error(label, f"{where}.count", "is required for a random axis (how many draws)")
     count = check_count(label, f"{where}.count", raw["count"], maximum=MAX_RUNS)
     need = ("mean", "std") if dist == "normal" else ("low", "high")
     stray = set(raw) & {"low", "high", "mean", "std"} - set(need)
     if stray:
-        raise spec_error(label, f"{where}.{sorted(stray)[0]}", f"does not apply to {dist}; "
-                   f"use {' and '.join(need)}")
+        raise spec_error(
+            label,
+            f"{where}.{sorted(stray)[0]}",
+            f"does not apply to {dist}; use {' and '.join(need)}",
+        )
     for k in need:
         if k not in raw:
             raise spec_error(label, f"{where}.{k}", f"is required for random = {dist!r}")
@@ -180,8 +197,11 @@ def _drawn(label: str, where: str, path: str, raw: Any, seed: int) -> list[Any]:
             else:
                 drawn = rng.integers(int(a), int(b), count, endpoint=True)
     except (OverflowError, ValueError):  # e.g. high - low beyond the largest float
-        raise spec_error(label, where, f"cannot draw between {a:g} and {b:g} (too wide for "
-                   "floating point numbers); narrow it") from None
+        raise spec_error(
+            label,
+            where,
+            f"cannot draw between {a:g} and {b:g} (too wide for floating point numbers); narrow it",
+        ) from None
     return list(drawn.tolist())
 
 
@@ -195,9 +215,11 @@ def parse_axis(label: str, path: str, raw: Any, seed: int) -> Axis:
         raw = {"values": raw}
     if not isinstance(raw, Mapping):
         raise spec_error(
-            label, where, f"expected a list of values or a table like {{ values = [...] }}, "
-            f"{{ range = [start, stop, num] }} or {{ random = \"uniform\", low = .., high = .., "
-            f"count = n }}; got {show_value(raw)}"
+            label,
+            where,
+            f"expected a list of values or a table like {{ values = [...] }}, "
+            f'{{ range = [start, stop, num] }} or {{ random = "uniform", low = .., high = .., '
+            f"count = n }}; got {show_value(raw)}",
         )
     unknown = set(raw) - AXIS_KEYS
     if unknown:
@@ -206,27 +228,32 @@ def parse_axis(label: str, path: str, raw: Any, seed: int) -> Axis:
     kinds = [k for k in _AXIS_KINDS if k in raw]
     if len(kinds) != 1:
         raise spec_error(
-            label, where, "needs exactly one of values, range, logrange or random"
-            + (f" (got {', '.join(kinds)})" if kinds else "")
+            label,
+            where,
+            "needs exactly one of values, range, logrange or random"
+            + (f" (got {', '.join(kinds)})" if kinds else ""),
         )
     kind = kinds[0]
     also = raw.get("also", [])
     if isinstance(also, str):
         also = [also]
     if not isinstance(also, list) or not all(isinstance(a, str) and a.strip() for a in also):
-        raise spec_error(label, f"{where}.also",
-                         f"must be a list of dotted paths, got {show_value(also)}")
+        raise spec_error(
+            label, f"{where}.also", f"must be a list of dotted paths, got {show_value(also)}"
+        )
     for linked in also:
         check_control_characters(label, f'{where}.also "{linked}"', linked)
     zip_label = raw.get("zip")
     if zip_label is not None and (not isinstance(zip_label, str) or not zip_label.strip()):
-        raise spec_error(label, f"{where}.zip",
-                         f"must be a non-empty label, got {show_value(zip_label)}")
+        raise spec_error(
+            label, f"{where}.zip", f"must be a non-empty label, got {show_value(zip_label)}"
+        )
     random_keys = {"low", "high", "mean", "std", "count"}
     stray = set(raw) & random_keys - (random_keys if kind == "random" else set())
     if stray:
-        raise spec_error(label, f"{where}.{sorted(stray)[0]}",
-                         f"only applies to random axes, not {kind}")
+        raise spec_error(
+            label, f"{where}.{sorted(stray)[0]}", f"only applies to random axes, not {kind}"
+        )
 
     values: list[Any]
     if kind == "values":
@@ -243,8 +270,13 @@ def parse_axis(label: str, path: str, raw: Any, seed: int) -> Axis:
     if kind != "random":
         _distinct(label, where, values)
     kind_label = f"random:{raw['random']}" if kind == "random" else kind
-    return Axis(path=path, values=tuple(values), also=tuple(a.strip() for a in also),
-                zip=zip_label, kind=kind_label)
+    return Axis(
+        path=path,
+        values=tuple(values),
+        also=tuple(a.strip() for a in also),
+        zip=zip_label,
+        kind=kind_label,
+    )
 
 
 def _distinct(label: str, where: str, values: list[Any]) -> None:
@@ -252,8 +284,12 @@ def _distinct(label: str, where: str, values: list[Any]) -> None:
     for value in values:
         text = canonical_json(value)
         if text in seen:
-            raise spec_error(label, where, f"has the value {show_value(value)} more than once; "
-                       "every grid point must differ (use [repetitions] for repeats)")
+            raise spec_error(
+                label,
+                where,
+                f"has the value {show_value(value)} more than once; "
+                "every grid point must differ (use [repetitions] for repeats)",
+            )
         seen.add(text)
 
 
@@ -276,13 +312,15 @@ def grid(label: str, axes: list[Axis]) -> list[dict[str, Any]]:
         for axis in group[1:]:
             if len(axis.values) != n:
                 raise spec_error(
-                    label, f'axes."{axis.path}"', f"has {len(axis.values)} values but "
+                    label,
+                    f'axes."{axis.path}"',
+                    f"has {len(axis.values)} values but "
                     f'axes."{group[0].path}" ({n}) shares zip = "{axis.zip}"; zipped axes need '
-                    "equal lengths"
+                    "equal lengths",
                 )
-        factors.append([
-            {p: axis.values[k] for axis in group for p in axis.paths} for k in range(n)
-        ])
+        factors.append(
+            [{p: axis.values[k] for axis in group for p in axis.paths} for k in range(n)]
+        )
     points = []
     for combo in itertools.product(*factors):
         point: dict[str, Any] = {}

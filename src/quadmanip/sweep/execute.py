@@ -102,8 +102,9 @@ def _cores() -> int:
 
 
 @contextlib.contextmanager
-def _client(spec: SweepSpec, scheduler: str | None, workers: int | None,
-            pending: int) -> Iterator[Any]:
+def _client(
+    spec: SweepSpec, scheduler: str | None, workers: int | None, pending: int
+) -> Iterator[Any]:
     from distributed import Client, LocalCluster
 
     address = scheduler or spec.scheduler
@@ -118,16 +119,21 @@ def _client(spec: SweepSpec, scheduler: str | None, workers: int | None,
         try:
             with contextlib.suppress(Exception):
                 if not client.scheduler_info().get("workers"):
-                    print(f"quadmanip: the scheduler at {address} has no workers yet; the runs "
-                          f"start when one joins (dask worker {address} --nthreads 1)",
-                          file=sys.stderr)
+                    print(
+                        f"quadmanip: the scheduler at {address} has no workers yet; the runs "
+                        f"start when one joins (dask worker {address} --nthreads 1)",
+                        file=sys.stderr,
+                    )
             yield client
         finally:
             client.close()
         return
     n = max(1, min(workers or spec.workers or _cores(), pending))
     cluster = LocalCluster(
-        n_workers=n, threads_per_worker=1, processes=True, silence_logs=logging.ERROR,
+        n_workers=n,
+        threads_per_worker=1,
+        processes=True,
+        silence_logs=logging.ERROR,
         # No dashboard unless asked for; ":0" keeps the scheduler's HTTP endpoints off 8787.
         dashboard_address=spec.dashboard or ":0",
         scheduler_kwargs={} if spec.dashboard else {"dashboard": False},
@@ -180,12 +186,14 @@ def run_sweep(
         rows = load_rows(spec, out)
         skipped = len(rows)
         pending = [r for r in spec.runs if r.run_id not in rows]
-        outcome = SweepOutcome(out_dir=out, table=out / TABLE_NAME, total=len(spec.runs),
-                               skipped=skipped, ran=0)
+        outcome = SweepOutcome(
+            out_dir=out, table=out / TABLE_NAME, total=len(spec.runs), skipped=skipped, ran=0
+        )
         try:
             if pending:
-                _execute(spec, out, pending, rows, outcome, scheduler, workers, progress,
-                         client, on_row)
+                _execute(
+                    spec, out, pending, rows, outcome, scheduler, workers, progress, client, on_row
+                )
         except KeyboardInterrupt:
             outcome.interrupted = True
             raise
@@ -196,33 +204,60 @@ def run_sweep(
 
 
 def _execute(
-    spec: SweepSpec, out: Path, pending: list[RunSpec], rows: dict[str, dict[str, Any]],
-    outcome: SweepOutcome, scheduler: str | None, workers: int | None, progress: bool,
-    client: Any | None, on_row: Callable[[dict[str, Any]], None] | None,
+    spec: SweepSpec,
+    out: Path,
+    pending: list[RunSpec],
+    rows: dict[str, dict[str, Any]],
+    outcome: SweepOutcome,
+    scheduler: str | None,
+    workers: int | None,
+    progress: bool,
+    client: Any | None,
+    on_row: Callable[[dict[str, Any]], None] | None,
 ) -> None:
     from distributed import as_completed
     from tqdm import tqdm
 
     from quadmanip.io.results import atomic_write_bytes, atomic_write_text
 
-    bar = tqdm(total=len(spec.runs), initial=len(rows), unit="run", disable=not progress,
-               dynamic_ncols=True, file=sys.stderr, desc=spec.name)
+    bar = tqdm(
+        total=len(spec.runs),
+        initial=len(rows),
+        unit="run",
+        disable=not progress,
+        dynamic_ncols=True,
+        file=sys.stderr,
+        desc=spec.name,
+    )
     statuses = Counter(str(r.get("status")) for r in rows.values())
     bar.set_postfix_str(_counts_text(statuses), refresh=False)
-    owned = contextlib.nullcontext(client) if client is not None else _client(
-        spec, scheduler, workers, len(pending))
+    owned = (
+        contextlib.nullcontext(client)
+        if client is not None
+        else _client(spec, scheduler, workers, len(pending))
+    )
     try:
         with owned as dask_client:
             token = secrets.token_hex(4)
             by_key: dict[str, tuple[RunSpec, Any]] = {}
             futures = []
             for run in pending:
-                task = RunTask(run=run, base_kind=spec.base_kind, base_ref=spec.base_ref,
-                               base_text=spec.base_text, strict=spec.strict,
-                               trajectories=spec.trajectories, timeout=spec.run_timeout,
-                               max_steps=spec.max_steps, plugins=spec.plugins)
+                task = RunTask(
+                    run=run,
+                    base_kind=spec.base_kind,
+                    base_ref=spec.base_ref,
+                    base_text=spec.base_text,
+                    strict=spec.strict,
+                    trajectories=spec.trajectories,
+                    timeout=spec.run_timeout,
+                    max_steps=spec.max_steps,
+                    plugins=spec.plugins,
+                )
                 future = dask_client.submit(
-                    run_one, task, key=f"quadmanip-run-{run.run_id}-{token}", pure=False,
+                    run_one,
+                    task,
+                    key=f"quadmanip-run-{run.run_id}-{token}",
+                    pure=False,
                 )
                 by_key[future.key] = (run, future)
                 futures.append(future)
@@ -245,10 +280,12 @@ def _execute(
                             future.release()
                         row = payload["row"]
                         if payload.get("trajectories") is not None:
-                            atomic_write_bytes(trajectory_path(out, run.run_id),
-                                               payload["trajectories"])
-                        atomic_write_text(row_path(out, run.run_id),
-                                          json.dumps(row, indent=1) + "\n")
+                            atomic_write_bytes(
+                                trajectory_path(out, run.run_id), payload["trajectories"]
+                            )
+                        atomic_write_text(
+                            row_path(out, run.run_id), json.dumps(row, indent=1) + "\n"
+                        )
                         rows[run.run_id] = row
                         outcome.ran += 1
                         statuses[str(row.get("status"))] += 1
@@ -272,8 +309,12 @@ def _execute(
 def _failed_row(run: RunSpec, exc: BaseException) -> dict[str, Any]:
     row = base_row(run)
     text = str(exc).replace("\n", " ")
-    row.update(status="error", message=f"{type(exc).__name__}: {text}"[:2000], warnings=[],
-               run_wall_time=None)
+    row.update(
+        status="error",
+        message=f"{type(exc).__name__}: {text}"[:2000],
+        warnings=[],
+        run_wall_time=None,
+    )
     return row
 
 

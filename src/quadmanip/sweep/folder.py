@@ -28,10 +28,12 @@ LOCK_NAME = ".sweep.lock"
 
 
 def _refuse(out: Path, what: str) -> QuadmanipInputError:
-    return QuadmanipInputError(one_line(
-        f"{out}: {what}; pass --overwrite to replace its table (rows of runs that did not "
-        "change are reused) or choose another --out"
-    ))
+    return QuadmanipInputError(
+        one_line(
+            f"{out}: {what}; pass --overwrite to replace its table (rows of runs that did not "
+            "change are reused) or choose another --out"
+        )
+    )
 
 
 def _stored_fingerprint(manifest: Any) -> str | None:
@@ -60,14 +62,21 @@ def check_folder(spec: SweepSpec, out: Path, overwrite: bool = False) -> None:
     check_parents(out, "--out")
     if not out.is_dir():
         return
-    for entry, folder in ((ROWS_DIR, True), (TRAJECTORIES_DIR, True), (TABLE_NAME, False),
-                          (MANIFEST_NAME, False), (SWEEP_COPY_NAME, False)):
+    for entry, folder in (
+        (ROWS_DIR, True),
+        (TRAJECTORIES_DIR, True),
+        (TABLE_NAME, False),
+        (MANIFEST_NAME, False),
+        (SWEEP_COPY_NAME, False),
+    ):
         path = out / entry  # in the way of what the sweep writes, even with overwrite
         if path.exists() and path.is_dir() != folder:
-            raise QuadmanipInputError(one_line(
-                f"{path}: is {'a file' if folder else 'a folder'}, where the sweep writes its "
-                f"{entry}; move it away or choose another --out"
-            ))
+            raise QuadmanipInputError(
+                one_line(
+                    f"{path}: is {'a file' if folder else 'a folder'}, where the sweep writes its "
+                    f"{entry}; move it away or choose another --out"
+                )
+            )
     if overwrite:
         return
     manifest_path = out / MANIFEST_NAME
@@ -75,8 +84,10 @@ def check_folder(spec: SweepSpec, out: Path, overwrite: bool = False) -> None:
         try:
             manifest = json.loads(manifest_path.read_text("utf-8"))
         except (OSError, ValueError):
-            raise _refuse(out, f"{MANIFEST_NAME} cannot be read, so it is not known which "
-                          "sweep wrote this folder") from None
+            raise _refuse(
+                out,
+                f"{MANIFEST_NAME} cannot be read, so it is not known which sweep wrote this folder",
+            ) from None
         if _stored_fingerprint(manifest) == spec.fingerprint:
             return
         name = manifest.get("name") if isinstance(manifest, dict) else None
@@ -85,8 +96,11 @@ def check_folder(spec: SweepSpec, out: Path, overwrite: bool = False) -> None:
         runs = f", {n} run{'s' if n != 1 else ''}" if isinstance(n, int) else ""
         same = " (the sweep file changed since)" if name == spec.name else ""
         raise _refuse(out, f"holds another sweep ({label}{runs}){same}")
-    if (out / TABLE_NAME).exists() or _has_files(out / ROWS_DIR) or _has_files(
-            out / TRAJECTORIES_DIR):
+    if (
+        (out / TABLE_NAME).exists()
+        or _has_files(out / ROWS_DIR)
+        or _has_files(out / TRAJECTORIES_DIR)
+    ):
         raise _refuse(out, f"holds sweep results but no {MANIFEST_NAME}")
 
 
@@ -100,10 +114,12 @@ def _locked(out: Path) -> Iterator[None]:
         try:
             fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
-            raise QuadmanipInputError(one_line(
-                f"{out}: another `quadmanip sweep` is writing to this folder; wait for it or "
-                "choose another --out"
-            )) from None
+            raise QuadmanipInputError(
+                one_line(
+                    f"{out}: another `quadmanip sweep` is writing to this folder; wait for it or "
+                    "choose another --out"
+                )
+            ) from None
         yield
     finally:
         handle.close()

@@ -39,8 +39,17 @@ STATUS_COLOURS = {
     "invalid": "#9e9e9e",
     "error": "#212121",
 }
-_META = {"run_id", "index", "point", "repetition", "seed", "status", "message", "warnings",
-         "run_wall_time"}
+_META = {
+    "run_id",
+    "index",
+    "point",
+    "repetition",
+    "seed",
+    "status",
+    "message",
+    "warnings",
+    "run_wall_time",
+}
 
 
 def _swept_groups(out: Path, frame: Any) -> list[list[str]]:
@@ -57,8 +66,9 @@ def _swept_groups(out: Path, frame: Any) -> list[list[str]]:
         return [[c] for c in frame.columns if "." in c]
 
 
-def _resolve(frame: Any, name: str, what: str, preferred: Sequence[str],
-             linked: Sequence[Sequence[str]] = ()) -> str:
+def _resolve(
+    frame: Any, name: str, what: str, preferred: Sequence[str], linked: Sequence[Sequence[str]] = ()
+) -> str:
     """A column by exact name, or by a unique dotted suffix ("weight" → "graph.weight").
 
     Swept fields (``preferred``) win: ``safe_distance`` is avoidance.safe_distance when
@@ -82,13 +92,17 @@ def _resolve(frame: Any, name: str, what: str, preferred: Sequence[str],
     import difflib
 
     close = difflib.get_close_matches(name, list(frame.columns), n=1, cutoff=0.5)
-    hint = f"did you mean '{close[0]}'?" if close else (
-        "swept fields: " + ", ".join(preferred) if preferred else "no swept fields")
+    hint = (
+        f"did you mean '{close[0]}'?"
+        if close
+        else ("swept fields: " + ", ".join(preferred) if preferred else "no swept fields")
+    )
     raise QuadmanipInputError(f"--{what} {name}: not a column of the sweep table; {hint}")
 
 
-def _where(frame: Any, items: Sequence[str], swept: Sequence[str],
-           groups: Sequence[Sequence[str]] = ()) -> Any:
+def _where(
+    frame: Any, items: Sequence[str], swept: Sequence[str], groups: Sequence[Sequence[str]] = ()
+) -> Any:
     import tomllib
 
     for item in items:
@@ -109,8 +123,9 @@ def _where(frame: Any, items: Sequence[str], swept: Sequence[str],
             mask = frame[col] == value
         if not mask.any():
             values = ", ".join(_label(v) for v in _ordered(frame[col].unique()))
-            raise QuadmanipInputError(f"--where {item}: no run has {col} = {text.strip()}; "
-                                      f"its values are {values}")
+            raise QuadmanipInputError(
+                f"--where {item}: no run has {col} = {text.strip()}; its values are {values}"
+            )
         frame = frame[mask]
     return frame
 
@@ -202,10 +217,12 @@ def _heatmap(frame: Any, x: str, y: str, metric: str, title: str) -> Any:
         names = [s for s in STATUS_COLOURS if any(s in row for row in status_cells)]
         names += sorted({s for row in status_cells for s in row if s and s not in names})
         status_cmap = ListedColormap([STATUS_COLOURS.get(s, "#607d8b") for s in names])
-        codes = np.array([[names.index(s) if s else np.nan for s in row] for row in
-                          status_cells], dtype=float)
-        ax.imshow(codes, cmap=status_cmap, vmin=-0.5, vmax=len(names) - 0.5, origin="lower",
-                  aspect="auto")
+        codes = np.array(
+            [[names.index(s) if s else np.nan for s in row] for row in status_cells], dtype=float
+        )
+        ax.imshow(
+            codes, cmap=status_cmap, vmin=-0.5, vmax=len(names) - 0.5, origin="lower", aspect="auto"
+        )
         for i in range(len(ys)):
             for j in range(len(xs)):
                 if runs[i, j] == 0:
@@ -214,15 +231,24 @@ def _heatmap(frame: Any, x: str, y: str, metric: str, title: str) -> Any:
                 done = int((statuses == "completed").sum())
                 text = status_cells[i][j] + (f"\n{done}/{runs[i, j]}" if runs[i, j] > 1 else "")
                 ax.text(j, i, text, ha="center", va="center", color="white", fontsize=8)
-        ax.legend(handles=[Patch(color=STATUS_COLOURS.get(s, "#607d8b"), label=s)
-                           for s in names], loc="upper left", bbox_to_anchor=(1.01, 1.0),
-                  fontsize=8, frameon=False)
+        ax.legend(
+            handles=[Patch(color=STATUS_COLOURS.get(s, "#607d8b"), label=s) for s in names],
+            loc="upper left",
+            bbox_to_anchor=(1.01, 1.0),
+            fontsize=8,
+            frameon=False,
+        )
     else:
         cmap = colormaps["viridis"].with_extremes(bad="#d9d9d9")
         finite = grid[np.isfinite(grid)]
-        image = ax.imshow(np.ma.masked_invalid(grid), cmap=cmap, origin="lower", aspect="auto",
-                          vmin=finite.min() if finite.size else None,
-                          vmax=finite.max() if finite.size else None)
+        image = ax.imshow(
+            np.ma.masked_invalid(grid),
+            cmap=cmap,
+            origin="lower",
+            aspect="auto",
+            vmin=finite.min() if finite.size else None,
+            vmax=finite.max() if finite.size else None,
+        )
         bar = fig.colorbar(image, ax=ax)
         bar.set_label(_axis_label(metric))
         missing = "not reached" if metric.endswith("_time") else "n/a"
@@ -240,8 +266,15 @@ def _heatmap(frame: Any, x: str, y: str, metric: str, title: str) -> Any:
                     worst = notes[i][j].split()[-1] if notes[i][j] else ""
                     if worst:  # a cell without a value, coloured by how its runs ended
                         failed.add(worst)
-                        ax.add_patch(Rectangle((j - 0.5, i - 0.5), 1, 1, alpha=0.45,
-                                               color=STATUS_COLOURS.get(worst, "#607d8b")))
+                        ax.add_patch(
+                            Rectangle(
+                                (j - 0.5, i - 0.5),
+                                1,
+                                1,
+                                alpha=0.45,
+                                color=STATUS_COLOURS.get(worst, "#607d8b"),
+                            )
+                        )
                     else:
                         lines.append(missing)
                         unreached = True
@@ -249,24 +282,43 @@ def _heatmap(frame: Any, x: str, y: str, metric: str, title: str) -> Any:
                 if math.isfinite(value):  # white text on the dark end of the colour map
                     r, g, b, _ = cmap(image.norm(value))
                     dark = 0.299 * r + 0.587 * g + 0.114 * b < 0.5
-                ax.text(j, i, "\n".join(lines), ha="center", va="center", fontsize=8,
-                        color="white" if dark else "black")
-        handles = [Patch(color=STATUS_COLOURS.get(s, "#607d8b"), alpha=0.45, label=s)
-                   for s in [*STATUS_COLOURS, *sorted(failed)] if s in failed]
+                ax.text(
+                    j,
+                    i,
+                    "\n".join(lines),
+                    ha="center",
+                    va="center",
+                    fontsize=8,
+                    color="white" if dark else "black",
+                )
+        handles = [
+            Patch(color=STATUS_COLOURS.get(s, "#607d8b"), alpha=0.45, label=s)
+            for s in [*STATUS_COLOURS, *sorted(failed)]
+            if s in failed
+        ]
         handles = list({h.get_label(): h for h in handles}.values())
         if unreached:
             handles.append(Patch(color="#d9d9d9", label=f"completed, {missing}"))
         if handles:
-            ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(0.0, -0.12),
-                      ncols=len(handles), fontsize=8, frameon=False)
+            ax.legend(
+                handles=handles,
+                loc="upper left",
+                bbox_to_anchor=(0.0, -0.12),
+                ncols=len(handles),
+                fontsize=8,
+                frameon=False,
+            )
     ax.set_xticks(range(len(xs)), [_label(v) for v in xs])
     ax.set_yticks(range(len(ys)), [_label(v) for v in ys])
     ax.set_xlabel(x)
     ax.set_ylabel(y)
     per_cell = sorted({int(n) for n in runs.flat if n})
     runs_text = "/".join(str(n) for n in per_cell)
-    ax.set_title(f"{title}\n{'' if metric == 'status' else 'mean '}{metric} over "
-                 f"{runs_text} run{'s' if per_cell != [1] else ''} per cell", fontsize=10)
+    ax.set_title(
+        f"{title}\n{'' if metric == 'status' else 'mean '}{metric} over "
+        f"{runs_text} run{'s' if per_cell != [1] else ''} per cell",
+        fontsize=10,
+    )
     return fig
 
 
@@ -276,8 +328,11 @@ def _lines(frame: Any, x: str, metric: str, others: Sequence[str], title: str) -
     xs = _ordered(frame[x].unique())
     numeric_x = all(isinstance(v, int | float) and not isinstance(v, bool) for v in xs)
     pos = {v: (float(v) if numeric_x else k) for k, v in enumerate(xs)}
-    values = ((frame["status"] == "completed").astype(float) if metric == "status"
-              else _numeric(frame, metric))
+    values = (
+        (frame["status"] == "completed").astype(float)
+        if metric == "status"
+        else _numeric(frame, metric)
+    )
     varying = [c for c in others if frame[c].nunique(dropna=False) > 1]
     fig = Figure(figsize=(7.0, 4.5), layout="constrained")
     ax = fig.add_subplot()
@@ -304,14 +359,22 @@ def _lines(frame: Any, x: str, metric: str, others: Sequence[str], title: str) -
             for xp, m, note in zip(px, mean, notes, strict=True):
                 if math.isfinite(m):
                     if note:  # some repetitions failed
-                        ax.annotate(note, (xp, m), fontsize=7, xytext=(3, 4),
-                                    textcoords="offset points",
-                                    color=STATUS_COLOURS.get(note.split()[-1], "black"))
+                        ax.annotate(
+                            note,
+                            (xp, m),
+                            fontsize=7,
+                            xytext=(3, 4),
+                            textcoords="offset points",
+                            color=STATUS_COLOURS.get(note.split()[-1], "black"),
+                        )
                     continue
                 # No value: a cross on the bottom edge (below), with how the runs ended.
                 missing.setdefault(xp, []).append(
-                    (line.get_color(), note or ("not reached" if metric.endswith("_time")
-                                                else "no value")))
+                    (
+                        line.get_color(),
+                        note or ("not reached" if metric.endswith("_time") else "no value"),
+                    )
+                )
     if not numeric_x:
         ax.set_xticks(list(pos.values()), [_label(v) for v in xs])
     ax.set_xlabel(x)
@@ -322,11 +385,23 @@ def _lines(frame: Any, x: str, metric: str, others: Sequence[str], title: str) -
     for xp, marks in missing.items():
         for k, (colour, note) in enumerate(marks):
             y = 0.03 + 0.045 * k
-            ax.plot([xp], [y], marker="x", color=colour, clip_on=False,
-                    transform=ax.get_xaxis_transform())
-            ax.annotate(note, (xp, y), xycoords=ax.get_xaxis_transform(), fontsize=6,
-                        xytext=(4, -2), textcoords="offset points",
-                        color=STATUS_COLOURS.get(note.split()[-1], "#555555"))
+            ax.plot(
+                [xp],
+                [y],
+                marker="x",
+                color=colour,
+                clip_on=False,
+                transform=ax.get_xaxis_transform(),
+            )
+            ax.annotate(
+                note,
+                (xp, y),
+                xycoords=ax.get_xaxis_transform(),
+                fontsize=6,
+                xytext=(4, -2),
+                textcoords="offset points",
+                color=STATUS_COLOURS.get(note.split()[-1], "#555555"),
+            )
     if missing:
         title += "\n× on the bottom edge: no value (the run failed, or never got there)"
     ax.set_title(title, fontsize=10)

@@ -78,13 +78,32 @@ __all__ = [
 ]
 
 #: Columns every row of the table has besides the swept values and the run summary.
-RESERVED_COLUMNS = ("run_id", "index", "point", "repetition", "seed", "status", "message",
-                    "warnings", "run_wall_time")
+RESERVED_COLUMNS = (
+    "run_id",
+    "index",
+    "point",
+    "repetition",
+    "seed",
+    "status",
+    "message",
+    "warnings",
+    "run_wall_time",
+)
 #: Most LocalCluster workers a sweep file may ask for.
 MAX_WORKERS = 1024
 
-_TOP_KEYS = {"name", "description", "base", "seed", "strict", "overrides", "axes",
-             "repetitions", "execution", "output"}
+_TOP_KEYS = {
+    "name",
+    "description",
+    "base",
+    "seed",
+    "strict",
+    "overrides",
+    "axes",
+    "repetitions",
+    "execution",
+    "output",
+}
 _SECTION_KEYS = {
     "repetitions": {"count", "position_jitter"},
     "execution": {"scheduler", "workers", "dashboard", "run_timeout", "max_steps"},
@@ -168,8 +187,13 @@ class SweepSpec:
             "strict": self.strict,
             "overrides": jsonable(self.overrides),
             "axes": [
-                {"path": a.path, "kind": a.kind, "values": jsonable(list(a.values)),
-                 "also": list(a.also), "zip": a.zip}
+                {
+                    "path": a.path,
+                    "kind": a.kind,
+                    "values": jsonable(list(a.values)),
+                    "also": list(a.also),
+                    "zip": a.zip,
+                }
                 for a in self.axes
             ],
             "repetitions": self.repetitions,
@@ -199,8 +223,9 @@ def _builtin_names() -> list[str]:
 def _resolve_base(label: str, base: Any, where_dir: Path | None) -> tuple[str, str, str]:
     """(kind, ref, text) of the base scenario."""
     if not isinstance(base, str) or not base.strip():
-        raise spec_error(label, "base",
-                         f"must be a built-in scenario name or a path, got {show_value(base)}")
+        raise spec_error(
+            label, "base", f"must be a built-in scenario name or a path, got {show_value(base)}"
+        )
     names = _builtin_names()
     candidate = Path(base)
     if where_dir is not None and not candidate.is_absolute():
@@ -219,15 +244,19 @@ def _resolve_base(label: str, base: Any, where_dir: Path | None) -> tuple[str, s
         text = resources.files("quadmanip.scenario").joinpath("builtin", f"{base}.toml")
         return "builtin", base, text.read_text("utf-8")
     close = difflib.get_close_matches(base, names, n=1)
-    hint = f"did you mean '{close[0]}'?" if close else (
-        f"use one of {', '.join(names)} or a .toml path relative to the sweep file"
+    hint = (
+        f"did you mean '{close[0]}'?"
+        if close
+        else (f"use one of {', '.join(names)} or a .toml path relative to the sweep file")
     )
-    raise spec_error(label, "base",
-                     f"{show_value(base)} is neither a built-in scenario nor a file; {hint}")
+    raise spec_error(
+        label, "base", f"{show_value(base)} is neither a built-in scenario nor a file; {hint}"
+    )
 
 
-def _base_plugins(label: str, base_kind: str, base_ref: str,
-                  raw_base: Mapping[str, Any]) -> tuple[tuple[str, str], ...]:
+def _base_plugins(
+    label: str, base_kind: str, base_ref: str, raw_base: Mapping[str, Any]
+) -> tuple[tuple[str, str], ...]:
     """(absolute path, text) of each file in the base scenario's ``plugins``."""
     listed = raw_base.get("plugins", [])
     if base_kind != "file" or not isinstance(listed, list):
@@ -240,9 +269,13 @@ def _base_plugins(label: str, base_kind: str, base_ref: str,
         try:
             out.append((str(path), path.read_text("utf-8")))
         except (OSError, UnicodeDecodeError) as exc:
-            raise spec_error(label, "base", f"plugins.{i}: {one_line(str(path))} cannot be "
-                             f"read ({getattr(exc, 'strerror', None) or exc}); give the path "
-                             "of a .py file relative to the scenario file") from None
+            raise spec_error(
+                label,
+                "base",
+                f"plugins.{i}: {one_line(str(path))} cannot be "
+                f"read ({getattr(exc, 'strerror', None) or exc}); give the path "
+                "of a .py file relative to the scenario file",
+            ) from None
     return tuple(out)
 
 
@@ -265,8 +298,9 @@ def _check_sections(label: str, raw: Mapping[str, Any]) -> None:
     for section, keys in _SECTION_KEYS.items():
         table = raw.get(section, {})
         if not isinstance(table, Mapping):
-            raise spec_error(label, section,
-                             f"must be a table [{section}], got {show_value(table)}")
+            raise spec_error(
+                label, section, f"must be a table [{section}], got {show_value(table)}"
+            )
         bad = set(table) - keys
         if bad:
             key = sorted(bad)[0]
@@ -276,8 +310,9 @@ def _check_sections(label: str, raw: Mapping[str, Any]) -> None:
 def _overrides(label: str, raw: Mapping[str, Any], raw_base: dict) -> dict[str, Any]:
     overrides_raw = raw.get("overrides", {})
     if not isinstance(overrides_raw, Mapping):
-        raise spec_error(label, "overrides",
-                         "must be a table of dotted paths, e.g. duration = 10.0")
+        raise spec_error(
+            label, "overrides", "must be a table of dotted paths, e.g. duration = 10.0"
+        )
     overrides = flatten_table(overrides_raw)
     for path, value in overrides.items():
         check_control_characters(label, f'overrides."{path}"', path)
@@ -293,8 +328,11 @@ def _jitter(label: str, reps: Mapping[str, Any]) -> tuple[float, float, float]:
     elif isinstance(jitter_raw, list) and len(jitter_raw) == 3:
         jitter_list = list(jitter_raw)
     else:
-        raise spec_error(label, "repetitions.position_jitter",
-                         f"must be a std in m or [σx, σy, σz], got {show_value(jitter_raw)}")
+        raise spec_error(
+            label,
+            "repetitions.position_jitter",
+            f"must be a std in m or [σx, σy, σz], got {show_value(jitter_raw)}",
+        )
     jitter: list[float] = []
     for value in jitter_list:
         sigma = finite_number(label, "repetitions.position_jitter", value, "the std")
@@ -326,12 +364,18 @@ def _execution(label: str, execution: Mapping[str, Any]) -> dict[str, Any]:
     max_steps = execution.get("max_steps")
     if max_steps is not None:
         max_steps = check_count(label, "execution.max_steps", max_steps)
-    return {"scheduler": scheduler, "workers": workers, "dashboard": dashboard,
-            "run_timeout": run_timeout, "max_steps": max_steps}
+    return {
+        "scheduler": scheduler,
+        "workers": workers,
+        "dashboard": dashboard,
+        "run_timeout": run_timeout,
+        "max_steps": max_steps,
+    }
 
 
-def _axes(label: str, raw: Mapping[str, Any], seed: int, overrides: Mapping[str, Any],
-          raw_base: dict) -> list[Axis]:
+def _axes(
+    label: str, raw: Mapping[str, Any], seed: int, overrides: Mapping[str, Any], raw_base: dict
+) -> list[Axis]:
     axes_raw = raw.get("axes", {})
     if not isinstance(axes_raw, Mapping):
         raise spec_error(label, "axes", 'must be a table, e.g. [axes] "graph.weight" = [0.25, 0.5]')
@@ -342,23 +386,37 @@ def _axes(label: str, raw: Mapping[str, Any], seed: int, overrides: Mapping[str,
     for axis in axes:
         for p in axis.paths:
             if p in RESERVED_COLUMNS:
-                raise spec_error(label, f'axes."{axis.path}"', f"'{p}' is a column of the results "
-                           "table; sweep another field")
+                raise spec_error(
+                    label,
+                    f'axes."{axis.path}"',
+                    f"'{p}' is a column of the results table; sweep another field",
+                )
             if p in seen:
-                raise spec_error(label, f'axes."{axis.path}"', f"'{p}' is already swept by "
-                           f'axes."{seen[p]}"; sweep each path once')
+                raise spec_error(
+                    label,
+                    f'axes."{axis.path}"',
+                    f"'{p}' is already swept by axes.\"{seen[p]}\"; sweep each path once",
+                )
             if p in overrides:
-                raise spec_error(label, f'axes."{axis.path}"', f"'{p}' is also in [overrides]; "
-                           "remove it from one of them")
+                raise spec_error(
+                    label,
+                    f'axes."{axis.path}"',
+                    f"'{p}' is also in [overrides]; remove it from one of them",
+                )
             seen[p] = axis.path
-        _check_paths(label, f'axes."{axis.path}"', raw_base,
-                     {**overrides, **{p: axis.values[0] for p in axis.paths}})
+        _check_paths(
+            label,
+            f'axes."{axis.path}"',
+            raw_base,
+            {**overrides, **{p: axis.values[0] for p in axis.paths}},
+        )
     return axes
 
 
 # ----------------------------------------------------------------- public
-def parse_sweep(text: str, label: str = "sweep", directory: Path | None = None,
-                default_name: str = "sweep") -> SweepSpec:
+def parse_sweep(
+    text: str, label: str = "sweep", directory: Path | None = None, default_name: str = "sweep"
+) -> SweepSpec:
     """Parse and validate a sweep file's text; relative paths resolve against ``directory``."""
     label = one_line(label)
     raw = load_toml(label, text)
@@ -367,8 +425,9 @@ def parse_sweep(text: str, label: str = "sweep", directory: Path | None = None,
     if not isinstance(name, str) or not name.strip():
         raise spec_error(label, "name", f"must be a non-empty string, got {show_value(name)}")
     if one_line(name) != name:
-        raise spec_error(label, "name",
-                         f"{show_value(name)} holds a control character; write it on one line")
+        raise spec_error(
+            label, "name", f"{show_value(name)} holds a control character; write it on one line"
+        )
     description = raw.get("description", "")
     if not isinstance(description, str):
         raise spec_error(label, "description", f"must be a string, got {show_value(description)}")
@@ -377,8 +436,12 @@ def parse_sweep(text: str, label: str = "sweep", directory: Path | None = None,
     if not isinstance(strict, bool):
         raise spec_error(label, "strict", f"must be true or false, got {show_value(strict)}")
     if "base" not in raw:
-        raise spec_error(label, "base", 'is required: a built-in scenario (e.g. base = "example1") '
-                   "or a scenario file relative to the sweep file")
+        raise spec_error(
+            label,
+            "base",
+            'is required: a built-in scenario (e.g. base = "example1") '
+            "or a scenario file relative to the sweep file",
+        )
     base_kind, base_ref, base_text = _resolve_base(label, raw["base"], directory)
     raw_base = load_toml(label, base_text, f"base ({raw['base']})")
     overrides = _overrides(label, raw, raw_base)
@@ -389,24 +452,55 @@ def parse_sweep(text: str, label: str = "sweep", directory: Path | None = None,
     execution = _execution(label, raw.get("execution", {}))
     trajectories = raw.get("output", {}).get("trajectories", False)
     if not isinstance(trajectories, bool):
-        raise spec_error(label, "output.trajectories", f"must be true or false, got "
-                   f"{show_value(trajectories)}")
+        raise spec_error(
+            label, "output.trajectories", f"must be true or false, got {show_value(trajectories)}"
+        )
     plugins = _base_plugins(label, base_kind, base_ref, raw_base)
     decides = "\0".join([base_text, *(text for _, text in plugins)])  # plugins decide too
-    runs = _runs(label, grid(label, axes), count, seed, strict, overrides, jitter,
-                 base_sha=hashlib.sha256(decides.encode()).hexdigest(),
-                 max_steps=execution["max_steps"])
+    runs = _runs(
+        label,
+        grid(label, axes),
+        count,
+        seed,
+        strict,
+        overrides,
+        jitter,
+        base_sha=hashlib.sha256(decides.encode()).hexdigest(),
+        max_steps=execution["max_steps"],
+    )
     return SweepSpec(
-        name=name.strip(), description=description, source=label, base=raw["base"],
-        base_kind=base_kind, base_ref=base_ref, base_text=base_text, seed=seed, strict=strict,
-        overrides=overrides, axes=tuple(axes), repetitions=count, position_jitter=jitter,
-        trajectories=trajectories, runs=tuple(runs), text=text, plugins=plugins, **execution,
+        name=name.strip(),
+        description=description,
+        source=label,
+        base=raw["base"],
+        base_kind=base_kind,
+        base_ref=base_ref,
+        base_text=base_text,
+        seed=seed,
+        strict=strict,
+        overrides=overrides,
+        axes=tuple(axes),
+        repetitions=count,
+        position_jitter=jitter,
+        trajectories=trajectories,
+        runs=tuple(runs),
+        text=text,
+        plugins=plugins,
+        **execution,
     )
 
 
-def _runs(label: str, points: list[dict[str, Any]], count: int, seed: int, strict: bool,
-          overrides: dict[str, Any], jitter: tuple[float, float, float], base_sha: str,
-          max_steps: int | None) -> list[RunSpec]:
+def _runs(
+    label: str,
+    points: list[dict[str, Any]],
+    count: int,
+    seed: int,
+    strict: bool,
+    overrides: dict[str, Any],
+    jitter: tuple[float, float, float],
+    base_sha: str,
+    max_steps: int | None,
+) -> list[RunSpec]:
     runs: list[RunSpec] = []
     ids: set[str] = set()
     for point_index, point in enumerate(points):
@@ -426,13 +520,25 @@ def _runs(label: str, points: list[dict[str, Any]], count: int, seed: int, stric
                 identity["max_steps"] = max_steps
             run_id = hashlib.sha256(canonical_json(identity).encode()).hexdigest()[:16]
             if run_id in ids:
-                raise spec_error(label, "axes", "two runs have the same parameters (repeated "
-                                 "values on an axis?); make every grid point distinct")
+                raise spec_error(
+                    label,
+                    "axes",
+                    "two runs have the same parameters (repeated "
+                    "values on an axis?); make every grid point distinct",
+                )
             ids.add(run_id)
-            runs.append(RunSpec(
-                index=index, point=point_index, repetition=rep, seed=seed_i, run_id=run_id,
-                params=dict(point), overrides=run_overrides, position_jitter=jitter,
-            ))
+            runs.append(
+                RunSpec(
+                    index=index,
+                    point=point_index,
+                    repetition=rep,
+                    seed=seed_i,
+                    run_id=run_id,
+                    params=dict(point),
+                    overrides=run_overrides,
+                    position_jitter=jitter,
+                )
+            )
     return runs
 
 

@@ -134,10 +134,10 @@ def read_table(out_dir: str | os.PathLike[str]) -> Any:
 
     path = Path(out_dir) / TABLE_NAME
     if not path.is_file():
-        raise QuadmanipInputError(one_line(
-            f"{Path(out_dir)}: no {TABLE_NAME} here; is it a sweep folder (quadmanip sweep "
-            "... --out DIR)?"
-        ))
+        raise QuadmanipInputError(
+            one_line(
+                f"{Path(out_dir)}: no {TABLE_NAME} here; is it a sweep folder (quadmanip sweep "
+                "... --out DIR)?"
+            )
+        )
     return pd.read_parquet(path)
-
-

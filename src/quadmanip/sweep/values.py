@@ -95,8 +95,9 @@ def finite_number(label: str, where: str, value: Any, what: str) -> float:
     return float(value)
 
 
-def check_count(label: str, where: str, value: Any, minimum: int = 1,
-           maximum: int | None = None) -> int:
+def check_count(
+    label: str, where: str, value: Any, minimum: int = 1, maximum: int | None = None
+) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
         raise spec_error(label, where, f"must be an integer ≥ {minimum}, got {show_value(value)}")
     if maximum is not None and value > maximum:
@@ -135,9 +136,12 @@ def check_depth(label: str, raw: Any, where: str = "") -> None:
     if path is not None:
         shown = _dotted(path)
         shown = shown if len(shown) <= 60 else shown[:57] + "..."
-        raise spec_error(label, " ".join(x for x in (where, shown) if x),
-                   f"tables or arrays nested more than {MAX_DEPTH} deep; write the "
-                   "sweep with dotted keys (\"graph.weight\" = [...]), a few levels at most")
+        raise spec_error(
+            label,
+            " ".join(x for x in (where, shown) if x),
+            f"tables or arrays nested more than {MAX_DEPTH} deep; write the "
+            'sweep with dotted keys ("graph.weight" = [...]), a few levels at most',
+        )
 
 
 def load_toml(label: str, text: str, where: str = "") -> dict[str, Any]:
@@ -169,14 +173,25 @@ def check_finite(label: str, where: str, value: Any, computed: bool = False) -> 
             stack.extend(item)
         elif isinstance(item, float) and not math.isfinite(item):
             if computed:
-                raise spec_error(label, where, f"gives {show_value(item)} (beyond floating point "
-                           "numbers); narrow it")
-            raise spec_error(label, where, f"holds {show_value(item)}; scenario fields take finite "
-                             "numbers only (TOML allows nan and inf, a scenario does not)")
+                raise spec_error(
+                    label,
+                    where,
+                    f"gives {show_value(item)} (beyond floating point numbers); narrow it",
+                )
+            raise spec_error(
+                label,
+                where,
+                f"holds {show_value(item)}; scenario fields take finite "
+                "numbers only (TOML allows nan and inf, a scenario does not)",
+            )
 
 
 def check_control_characters(label: str, where: str, path: str) -> None:
     """A dotted path with a line break or another control character in it is refused."""
     if one_line(path) != path:
-        raise spec_error(label, where, "the key holds a control character (a line break, tab, …); "
-                   "write the dotted path on one line, like \"graph.weight\"")
+        raise spec_error(
+            label,
+            where,
+            "the key holds a control character (a line break, tab, …); "
+            'write the dotted path on one line, like "graph.weight"',
+        )

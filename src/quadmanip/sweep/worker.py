@@ -40,8 +40,11 @@ class RunTask:
 
 def base_row(run: RunSpec) -> dict[str, Any]:
     row: dict[str, Any] = {
-        "run_id": run.run_id, "index": run.index, "point": run.point,
-        "repetition": run.repetition, "seed": run.seed,
+        "run_id": run.run_id,
+        "index": run.index,
+        "point": run.point,
+        "repetition": run.repetition,
+        "seed": run.seed,
     }
     row.update(run.params)
     return row
@@ -176,15 +179,21 @@ def run_one(task: RunTask) -> dict[str, Any]:
         text = str(exc).replace("\n", " ")
         row.update(status="error", message=f"{type(exc).__name__}: {text}"[:2000])
     if state["stopped"] == "timeout":
-        row.update(status="timeout", message=(
-            f"stopped by run_timeout = {task.timeout:g} s of wall time at t = "
-            f"{float(state['t']):.4g} s simulated"))
+        row.update(
+            status="timeout",
+            message=(
+                f"stopped by run_timeout = {task.timeout:g} s of wall time at t = "
+                f"{float(state['t']):.4g} s simulated"
+            ),
+        )
     elif state["stopped"] == "stalled":
-        row.update(status="stalled", message=(
-            f"stopped after max_steps = {task.max_steps} solver steps at t = "
-            f"{float(state['t']):.4g} s simulated"))
+        row.update(
+            status="stalled",
+            message=(
+                f"stopped after max_steps = {task.max_steps} solver steps at t = "
+                f"{float(state['t']):.4g} s simulated"
+            ),
+        )
     row["warnings"] = sorted(seen)
     row["run_wall_time"] = time.perf_counter() - start
     return {"row": row, "trajectories": trajectories}
-
-

@@ -181,5 +181,3 @@ class VideoScene:
         self.clock.set_text(f"t = {d.times[k]:7.2f} s{speed}")
         self.fig.draw_artist(self.clock)
         return np.asarray(self.canvas.buffer_rgba())
-
-

@@ -133,5 +133,3 @@ def frame_samples(
     before = np.abs(times - time[idx - 1]) <= np.abs(time[idx] - times)
     idx = np.where(before, idx - 1, idx)
     return times, idx.astype(np.int64)
-
-

@@ -123,4 +123,3 @@ def open_run(run_dir: str | os.PathLike[str]) -> Iterator[RunData]:
         )
     finally:
         ds.close()
-

@@ -176,5 +176,3 @@ def prepare_scene(
         speed=speed,
         clip=flown_off,
     )
-
-

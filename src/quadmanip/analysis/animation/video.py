@@ -86,7 +86,12 @@ class _TooBig(Exception):
 
 
 def _write_gif(
-    path: Path, scene: VideoScene, n: int, stride: int, delay_ms: int, palette: GifPalette,
+    path: Path,
+    scene: VideoScene,
+    n: int,
+    stride: int,
+    delay_ms: int,
+    palette: GifPalette,
     bar: Any,
 ) -> int:
     """Frames 0, stride, … < n into ``path``, each ``stride · delay_ms`` long; its bytes."""
@@ -139,7 +144,8 @@ def render_video(
             warnings.warn(
                 f"--fps {asked:g}: a gif frame lasts whole hundredths of a second; wrote "
                 f"{100 / delay_cs:.4g} fps ({10 * delay_cs} ms a frame) so it keeps the "
-                "run's pace", stacklevel=2,
+                "run's pace",
+                stacklevel=2,
             )
         rate = 100.0 / delay_cs
     target = Path(out) if out is not None else default_output(run_dir, fmt)
@@ -187,7 +193,12 @@ def _write_mp4(
 
 
 def _gif(
-    target: Path, scene: VideoScene, n: int, delay_cs: int, budget: float | None, bar: Any,
+    target: Path,
+    scene: VideoScene,
+    n: int,
+    delay_cs: int,
+    budget: float | None,
+    bar: Any,
     rate: float,
 ) -> None:
     """Write the gif, dropping frames (estimated first, checked after) to fit ``budget``."""

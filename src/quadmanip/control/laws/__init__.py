@@ -28,8 +28,16 @@ from quadmanip.errors import one_line
 from quadmanip.registry import PluginError, lookup
 
 __all__ = [
-    "COMMON_PARAMETERS", "AgentLaw", "AgentSymbols", "BaseLaw", "LawOutput", "Parameter",
-    "law_source_key", "make_law", "paper_full", "paper_simplified",
+    "COMMON_PARAMETERS",
+    "AgentLaw",
+    "AgentSymbols",
+    "BaseLaw",
+    "LawOutput",
+    "Parameter",
+    "law_source_key",
+    "make_law",
+    "paper_full",
+    "paper_simplified",
 ]
 
 

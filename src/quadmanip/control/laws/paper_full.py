@@ -39,8 +39,7 @@ class PaperFull(BaseLaw):
         if me.sampled:
             acc = (me.qd - m) / g["period"]
             u, euler_d = paper_forces(me, acc)
-            return LawOutput(u=u, euler_desired=euler_d, memory_next=me.qd,
-                             memory_start=me.qd)
+            return LawOutput(u=u, euler_desired=euler_d, memory_next=me.qd, memory_start=me.qd)
         acc = (me.qd - m) / g["memory_time"]
         u, euler_d = paper_forces(me, acc)
         return LawOutput(u=u, euler_desired=euler_d, memory_rate=acc, memory_start=me.qd)

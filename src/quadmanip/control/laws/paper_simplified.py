@@ -59,7 +59,10 @@ def paper_forces(me: AgentSymbols, acc: ca.SX | None = None) -> tuple[ca.SX, ca.
     if acc is not None:
         coupling_phi = coupling_phi + mass[fs, ps] @ acc[ps] + mass[fs, js] @ acc[js]
     u_tau = (
-        coupling_phi + grav[fs] + mass[fs, fs] @ ref_acc + cor[fs, fs] @ ref_rate
+        coupling_phi
+        + grav[fs]
+        + mass[fs, fs] @ ref_acc
+        + cor[fs, fs] @ ref_rate
         - g["k_phi"] * s_phi
     )
 
@@ -73,8 +76,12 @@ def paper_forces(me: AgentSymbols, acc: ca.SX | None = None) -> tuple[ca.SX, ca.
     if acc is not None:
         coupling_a = coupling_a + mass[js, 0:6] @ acc[0:6]
     u_alpha = (
-        coupling_a + grav[js] + mass[js, js] @ a_ref_acc + cor[js, js] @ a_ref_rate
-        - g["k_alpha1"] * s_alpha + w[3:]
+        coupling_a
+        + grav[js]
+        + mass[js, js] @ a_ref_acc
+        + cor[js, js] @ a_ref_rate
+        - g["k_alpha1"] * s_alpha
+        + w[3:]
     )
     return ca.vertcat(u_f, u_tau, u_alpha), euler_d
 

@@ -41,7 +41,12 @@ import casadi as ca
 from quadmanip.model.lean import LeanTerms
 
 __all__ = [
-    "COMMON_PARAMETERS", "AgentLaw", "AgentSymbols", "BaseLaw", "LawOutput", "Parameter",
+    "COMMON_PARAMETERS",
+    "AgentLaw",
+    "AgentSymbols",
+    "BaseLaw",
+    "LawOutput",
+    "Parameter",
 ]
 
 #: The entries of the kernel's parameter vector every law can read from ``me.gains``:
@@ -51,9 +56,18 @@ __all__ = [
 #: euler_desired_rate`); ``period`` the control period T of sampled runs (0 in
 #: continuous ones); the rotor thrust limits and the joint torque limit (±inf: none).
 COMMON_PARAMETERS: tuple[tuple[str, int], ...] = (
-    ("k_p", 3), ("k_phi", 3), ("lambda_phi", 3), ("k_alpha1", -1), ("lambda_alpha", -1),
-    ("feedforward", 1), ("rate_on", 1), ("memory_time", 1), ("period", 1),
-    ("thrust_low", 1), ("thrust_high", 1), ("torque_limit", 1),
+    ("k_p", 3),
+    ("k_phi", 3),
+    ("lambda_phi", 3),
+    ("k_alpha1", -1),
+    ("lambda_alpha", -1),
+    ("feedforward", 1),
+    ("rate_on", 1),
+    ("memory_time", 1),
+    ("period", 1),
+    ("thrust_low", 1),
+    ("thrust_high", 1),
+    ("torque_limit", 1),
 )
 
 
@@ -164,4 +178,3 @@ class BaseLaw:
 
     def build(self, me: AgentSymbols) -> LawOutput:
         raise NotImplementedError
-

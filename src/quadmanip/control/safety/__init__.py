@@ -28,7 +28,15 @@ from quadmanip.control.safety.protocol import (
 )
 
 __all__ = [
-    "REFERENCE_FILTERS", "ArtificialPotential", "PairFilter", "PairView", "SafetyFilter",
-    "apf", "make_filter", "numeric_pair_jacobian", "pair_view", "parameters",
+    "REFERENCE_FILTERS",
+    "ArtificialPotential",
+    "PairFilter",
+    "PairView",
+    "SafetyFilter",
+    "apf",
+    "make_filter",
+    "numeric_pair_jacobian",
+    "pair_view",
+    "parameters",
     "reference_path_obstacle",
 ]

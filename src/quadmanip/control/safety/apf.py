@@ -29,8 +29,10 @@ class ArtificialPotential(PairFilter):
         self._R2, self._r2 = R * R, r * r
 
     def __repr__(self) -> str:
-        return f"ArtificialPotential(detection_radius={self.radius!r}, " \
-               f"safe_distance={self.safe_distance!r})"
+        return (
+            f"ArtificialPotential(detection_radius={self.radius!r}, "
+            f"safe_distance={self.safe_distance!r})"
+        )
 
     def pair_force(self, pairs: PairView) -> np.ndarray:
         c, _ = coefficient_and_slope(pairs.d2, self._R2, self._r2)

@@ -18,8 +18,7 @@ from quadmanip import registry
 from quadmanip.control.safety.protocol import SafetyFilter
 from quadmanip.errors import QuadmanipInputError
 
-__all__ = ["FIELDS", "REFERENCE_FILTERS", "make_filter", "parameters",
-           "reference_path_obstacle"]
+__all__ = ["FIELDS", "REFERENCE_FILTERS", "make_filter", "parameters", "reference_path_obstacle"]
 
 #: Options that are fields of ``[avoidance]`` itself; the rest come from its ``options``.
 FIELDS = ("detection_radius", "safe_distance")
@@ -41,8 +40,12 @@ def parameters(name: str) -> dict[str, bool]:
     }
 
 
-def make_filter(name: str, detection_radius: float, safe_distance: float,
-                options: Mapping[str, Any] | None = None) -> SafetyFilter:
+def make_filter(
+    name: str,
+    detection_radius: float,
+    safe_distance: float,
+    options: Mapping[str, Any] | None = None,
+) -> SafetyFilter:
     """The safety filter registered as ``name``, built from the options it takes.
 
     An option it does not take, one it needs and is not given, a failing factory or an
@@ -58,17 +61,20 @@ def make_filter(name: str, detection_radius: float, safe_distance: float,
         if key in FIELDS:
             raise QuadmanipInputError(
                 f"avoidance.options.{key}: {key} is a field of [avoidance] itself; write "
-                f"{key} = … there, not in options")
+                f"{key} = … there, not in options"
+            )
         if key not in params:
             choices = [p for p in params if p not in FIELDS]
             raise QuadmanipInputError(
                 f"avoidance.options.{key}: safety filter {name!r} has no option {key!r}; "
-                + (f"its options are {', '.join(choices)}" if choices else "it takes none"))
+                + (f"its options are {', '.join(choices)}" if choices else "it takes none")
+            )
         kwargs[key] = value
     for key, required in params.items():
         if required and key not in kwargs:
             raise QuadmanipInputError(
-                f"avoidance.options.{key}: required for avoidance.kind = {name!r}")
+                f"avoidance.options.{key}: required for avoidance.kind = {name!r}"
+            )
     file = registry.plugin_file("safety", name)
     try:
         flt = factory(**kwargs)
@@ -79,25 +85,36 @@ def make_filter(name: str, detection_radius: float, safe_distance: float,
             raise
         raise QuadmanipInputError(
             f"avoidance.kind: the {name!r} safety filter refused its options: "
-            f"{registry.describe_failure(exc, file)}") from None
+            f"{registry.describe_failure(exc, file)}"
+        ) from None
     if not isinstance(flt, SafetyFilter):
-        missing = [m for m in ("radius", "reads_velocity", "pair_force", "pair_jacobian")
-                   if not hasattr(flt, m)]
+        missing = [
+            m
+            for m in ("radius", "reads_velocity", "pair_force", "pair_jacobian")
+            if not hasattr(flt, m)
+        ]
         raise QuadmanipInputError(
             f"avoidance.kind: the {name!r} safety filter is not a SafetyFilter (it has no "
-            f"{', '.join(missing)}); subclass quadmanip.control.safety.PairFilter")
+            f"{', '.join(missing)}); subclass quadmanip.control.safety.PairFilter"
+        )
     radius = getattr(flt, "radius", None)
-    if isinstance(radius, bool) or not isinstance(radius, (int, float)) or not (
-            math.isfinite(radius) and radius > 0.0):
+    if (
+        isinstance(radius, bool)
+        or not isinstance(radius, (int, float))
+        or not (math.isfinite(radius) and radius > 0.0)
+    ):
         raise QuadmanipInputError(
             f"avoidance.kind: the {name!r} safety filter's radius must be a finite number "
-            f"> 0 (m, how far it senses), got {radius!r}")
+            f"> 0 (m, how far it senses), got {radius!r}"
+        )
     return flt
 
 
 def reference_path_obstacle(name: str) -> str | None:
     """Why the numpy test oracle cannot run the safety filter ``name`` (None: it can)."""
     if name not in REFERENCE_FILTERS:
-        return (f"avoidance.kind = '{name}' (the numpy oracle implements only "
-                f"{' and '.join(repr(n) for n in REFERENCE_FILTERS)})")
+        return (
+            f"avoidance.kind = '{name}' (the numpy oracle implements only "
+            f"{' and '.join(repr(n) for n in REFERENCE_FILTERS)})"
+        )
     return None

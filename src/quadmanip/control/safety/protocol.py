@@ -58,9 +58,15 @@ class PairView:
         return np.sqrt(self.d2)
 
 
-def pair_view(t: float, i: np.ndarray, j: np.ndarray, positions: np.ndarray,
-              velocities: np.ndarray | None = None, diff: np.ndarray | None = None,
-              d2: np.ndarray | None = None) -> PairView:
+def pair_view(
+    t: float,
+    i: np.ndarray,
+    j: np.ndarray,
+    positions: np.ndarray,
+    velocities: np.ndarray | None = None,
+    diff: np.ndarray | None = None,
+    d2: np.ndarray | None = None,
+) -> PairView:
     """The :class:`PairView` of the pairs (i, j) of agents at ``positions`` (n, 3)."""
     if diff is None:
         diff = positions[i] - positions[j]
@@ -124,8 +130,9 @@ def _difference(flt: SafetyFilter, pairs: PairView, field: str) -> np.ndarray:
     return out
 
 
-def numeric_pair_jacobian(flt: SafetyFilter,
-                          pairs: PairView) -> tuple[np.ndarray, np.ndarray | None]:
+def numeric_pair_jacobian(
+    flt: SafetyFilter, pairs: PairView
+) -> tuple[np.ndarray, np.ndarray | None]:
     """(∂f/∂p_i, ∂f/∂v_i or None) of ``flt`` by central differences, (P, 3, 3) each.
 
     A pair's force depends on p_i − p_j (and v_i − v_j): ∂f/∂p_i = ∂f/∂Δp, ∂f/∂p_j = −∂f/∂Δp.

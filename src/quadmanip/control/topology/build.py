@@ -106,8 +106,11 @@ def make_topology(
             users = takers(key)
             raise QuadmanipInputError(
                 f"graph.{key}: is given but topology = {name!r} does not use it; "
-                + (f"set topology = {' or '.join(map(repr, users))} to use it, or " if users
-                   else "")
+                + (
+                    f"set topology = {' or '.join(map(repr, users))} to use it, or "
+                    if users
+                    else ""
+                )
                 + f"remove {key}"
             )
     for key, required in params.items():
@@ -127,8 +130,11 @@ def make_topology(
             f"{registry.describe_failure(exc, file)}"
         ) from None
     if not isinstance(topology, Topology):
-        missing = [m for m in ("adjacency", "adjacency_at", "directed", "time_varying")
-                   if not hasattr(topology, m)]
+        missing = [
+            m
+            for m in ("adjacency", "adjacency_at", "directed", "time_varying")
+            if not hasattr(topology, m)
+        ]
         raise QuadmanipInputError(
             f"graph.topology: the {name!r} topology is not a Topology (it has no "
             f"{', '.join(missing)}); subclass quadmanip.control.topology.StaticTopology"
@@ -138,8 +144,9 @@ def make_topology(
 
 def from_settings(cfg: GraphSettings) -> Topology:
     """:func:`make_topology` of a scenario's ``[graph]``."""
-    return make_topology(cfg.topology, cfg.weight, k=cfg.k, adjacency=cfg.adjacency,
-                         options=cfg.options)
+    return make_topology(
+        cfg.topology, cfg.weight, k=cfg.k, adjacency=cfg.adjacency, options=cfg.options
+    )
 
 
 def adjacency_of(topology: Topology, positions: Any, name: str = "") -> sp.csr_matrix:
@@ -174,8 +181,12 @@ def adjacency_of(topology: Topology, positions: Any, name: str = "") -> sp.csr_m
             f"graph.topology: {subject or 'the adjacency '}is {shape} for {n} agents; "
             "adjacency(positions) must return an n x n scipy.sparse matrix"
         )
-    return validated(a, "graph.topology" if file is not None else "graph.adjacency", subject,
-                     symmetric=not topology.directed)
+    return validated(
+        a,
+        "graph.topology" if file is not None else "graph.adjacency",
+        subject,
+        symmetric=not topology.directed,
+    )
 
 
 def laplacian(adjacency: sp.csr_matrix) -> sp.csr_matrix:

@@ -51,8 +51,12 @@ def build_fast_team(scenario: Scenario) -> tuple[FastTeam, np.ndarray, np.ndarra
     torque_limit = scenario.robot.joint_torque_limit
     kernel = "nominal"
     if faults.any_active:
-        check_edge_losses(faults, lambda i, j: bool(adj_a[i, j] > 0.0),
-                          lambda i, j: bool(adj_b[i, j] > 0.0), lambda: _edges(adj_a))
+        check_edge_losses(
+            faults,
+            lambda i, j: bool(adj_a[i, j] > 0.0),
+            lambda i, j: bool(adj_b[i, j] > 0.0),
+            lambda: _edges(adj_a),
+        )
         if faults.actuators.active:
             *limits, torque_limit = actuator_limits(faults, *thrust_limits, torque_limit)
             thrust_limits = (limits[0], limits[1])
@@ -71,8 +75,11 @@ def build_fast_team(scenario: Scenario) -> tuple[FastTeam, np.ndarray, np.ndarra
         avoidance=(av.detection_radius, av.safe_distance) if av.enabled else None,
         safe_distance=av.safe_distance,
         joint_reference=JointReference(
-            initial=q0[:, 6:].copy(), target=targets, switch_time=jr.switch_time,
-            shape=jr.shape, ramp_duration=jr.ramp_duration,
+            initial=q0[:, 6:].copy(),
+            target=targets,
+            switch_time=jr.switch_time,
+            shape=jr.shape,
+            ramp_duration=jr.ramp_duration,
         ),
         soft_start=SoftStart(ctl.consensus_soft_start),
         thrust_limits=thrust_limits,

@@ -68,15 +68,22 @@ def motion_library(spec: AerialManipulatorSpec, vm: bool = False) -> native.Nati
 
         q, qd = ca.SX.sym("q", spec.n_dof), ca.SX.sym("qd", spec.n_dof)
         coms = ca.vertcat(*[b.com for b in symbolic_bodies(spec, q)])
-        vel = ca.Function("cl_com_velocity", [q, qd], [ca.jacobian(coms, q) @ qd],
-                          ["q", "qd"], ["velocity"], {"cse": True})
+        vel = ca.Function(
+            "cl_com_velocity",
+            [q, qd],
+            [ca.jacobian(coms, q) @ qd],
+            ["q", "qd"],
+            ["velocity"],
+            {"cse": True},
+        )
         return [vel], None
 
     return load_library(build, tag="cl_motion", robot=spec.name, vm=vm)
 
 
-def _remove(adjacency: sp.csr_matrix, edges: list[tuple[int, int]],
-            failed: list[int]) -> sp.csr_matrix:
+def _remove(
+    adjacency: sp.csr_matrix, edges: list[tuple[int, int]], failed: list[int]
+) -> sp.csr_matrix:
     """The adjacency without the undirected ``edges`` and the ``failed`` agents' links."""
     coo = adjacency.tocoo()
     keep = np.ones(coo.nnz, dtype=bool)
@@ -104,26 +111,38 @@ class FastFaults:
         self.messages_active = bool(cfg.messages_active)
         self.timeline = Timeline(cfg)
         s = cfg.sensing
-        self.noise = (SensingNoise(self.seed, n, s.position_noise, s.attitude_noise,
-                                   s.velocity_noise, s.noise_rate)
-                      if cfg.noise_active else None)
+        self.noise = (
+            SensingNoise(
+                self.seed, n, s.position_noise, s.attitude_noise, s.velocity_noise, s.noise_rate
+            )
+            if cfg.noise_active
+            else None
+        )
         # the safety filter's radius (R for the potential): a shorter range fades it in
-        big_r = (team.avoidance[0] if team.avoidance is not None
-                 else float(scenario.avoidance.detection_radius))
+        big_r = (
+            team.avoidance[0]
+            if team.avoidance is not None
+            else float(scenario.avoidance.detection_radius)
+        )
         team.reach = s.range if s.range is not None and s.range < big_r else None
         # the disturbance (the built-in wind or a registered one; sim.faults.disturbance)
         self.wind = make_disturbance(cfg, self.seed)
         names = body_names(team.spec)
         self.nb = len(names)
         self.body_names = tuple(names)
-        self.drag = (drag_coefficients(names, cfg.wind.drag) if self.wind is not None
-                     else np.zeros(self.nb))
+        self.drag = (
+            drag_coefficients(names, cfg.wind.drag) if self.wind is not None else np.zeros(self.nb)
+        )
         # air the same at every body (the wind without turbulence): no centres needed
         self.uniform_wind = isinstance(self.wind, AirFlow) and bool(self.wind.uniform)
         if self.wind is not None:
             lib = wind_library(team.spec, team.vm)
             self._coms, self._drag, self._plant, self._step = (
-                lib["cl_coms"], lib["cl_drag"], lib["cl_plant_wind"], lib["cl_step_wind"])
+                lib["cl_coms"],
+                lib["cl_drag"],
+                lib["cl_plant_wind"],
+                lib["cl_step_wind"],
+            )
             self._velocities: Any = None  # cl_com_velocity, built on first use
         self.graph_a, self.graph_b = team.adjacency_a.tocsr(), team.adjacency_b.tocsr()
         self.hold_gain = np.asarray(self.graph_a.sum(axis=1), dtype=float).ravel()
@@ -132,11 +151,13 @@ class FastFaults:
         self.link_i = links.row[order].astype(np.intp)  # receiver
         self.link_j = links.col[order].astype(np.intp)  # sender
         flat = self.link_i.astype(np.int64) * n + self.link_j
-        self.drops = (Drops(self.seed, cfg.drop_probability, n, flat)
-                      if cfg.drop_probability > 0.0 else None)
+        self.drops = (
+            Drops(self.seed, cfg.drop_probability, n, flat) if cfg.drop_probability > 0.0 else None
+        )
         # the registered exchange model of these settings (sim.faults.exchange)
-        self.exchange = exchange_for((self.link_i.size,), self.delay, self.rate, self.sampled,
-                                     self.drops)
+        self.exchange = exchange_for(
+            (self.link_i.size,), self.delay, self.rate, self.sampled, self.drops
+        )
         self.history: History | None = None
         self.hover = np.zeros(n, dtype=bool)
         self.fall = np.zeros(n, dtype=bool)
@@ -238,11 +259,13 @@ class FastFaults:
                 self._velocities = motion_library(self.team.spec, self.team.vm)["cl_com_velocity"]
             return self._velocities(self.n, q, np.ascontiguousarray(qd, dtype=float))[0]
 
-        return Bodies(self.body_names, self.drag, self.n, lambda: self._coms(self.n, q)[0],
-                      velocities)
+        return Bodies(
+            self.body_names, self.drag, self.n, lambda: self._coms(self.n, q)[0], velocities
+        )
 
-    def _kernel_wind(self, t: float, q: np.ndarray,
-                     qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _kernel_wind(
+        self, t: float, q: np.ndarray, qd: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
         """The kernels' (wind (n, 3 nb), drag (nb,)) for the disturbance at (t, q, q̇)."""
         assert self.wind is not None
         return kernel_wind(self.wind, t, self.bodies(q, qd))
@@ -288,8 +311,9 @@ class FastFaults:
         uniq, inverse = np.unique(times, return_inverse=True)
         return [(float(tm), idx[inverse == u]) for u, tm in enumerate(uniq)]
 
-    def adjust_messages(self, t: float, x: np.ndarray, xs: np.ndarray, w: np.ndarray,
-                        scale: float) -> np.ndarray:
+    def adjust_messages(
+        self, t: float, x: np.ndarray, xs: np.ndarray, w: np.ndarray, scale: float
+    ) -> np.ndarray:
         """w from current estimates → w from what each agent really holds (in place)."""
         if self.messages_active:
             groups = self._stale(t)
@@ -300,8 +324,9 @@ class FastFaults:
             w[h, 0:3] = -self.hold_gain[h, None] * (xs[h, 0:3] - self.hold[h])
         return w
 
-    def _held(self, tm: float, t: float, x: np.ndarray,
-              rows: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _held(
+        self, tm: float, t: float, x: np.ndarray, rows: np.ndarray | None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(p̂, v̂, ŝ_α) that the agents ``rows`` (None: all) estimated at tm and sent."""
         assert self.history is not None
         k = self.n_dof
@@ -335,8 +360,15 @@ class FastFaults:
             self._dense_cache[key] = hit
         return hit
 
-    def _correct(self, t: float, x: np.ndarray, xs: np.ndarray, w: np.ndarray, scale: float,
-                 groups: list[tuple[float, np.ndarray]]) -> None:
+    def _correct(
+        self,
+        t: float,
+        x: np.ndarray,
+        xs: np.ndarray,
+        w: np.ndarray,
+        scale: float,
+        groups: list[tuple[float, np.ndarray]],
+    ) -> None:
         """w_i −= s a_ij (p̂_j(t) − p̂_j(s_ij)) + b_ij (v̂_j(t) − v̂_j(s_ij)) and the arm's
         K²_α a_ij (ŝ_j(s_ij) − ŝ_j(t)) added, over the stale links."""
         k, n = self.n_dof, self.n
@@ -363,8 +395,9 @@ class FastFaults:
         dv = self.b_e[idx, None] * (v_now[src] - held[:, 3:6])
         ds = self.arm_e[idx, None] * (held[:, 6:] - s_now[src])
         for axis in range(3):
-            w[:, axis] -= (scale * np.bincount(dst, dp[:, axis], n)
-                           + np.bincount(dst, dv[:, axis], n))
+            w[:, axis] -= scale * np.bincount(dst, dp[:, axis], n) + np.bincount(
+                dst, dv[:, axis], n
+            )
         for j in range(k - 6):
             w[:, 3 + j] += self.k2[j] * np.bincount(dst, ds[:, j], n)
 
@@ -374,8 +407,11 @@ class FastFaults:
         if not self.messages_active and not self.hover.any():
             return None
         groups = self._stale(t) if self.messages_active else []
-        idx = (np.sort(np.concatenate([sel for _, sel in groups])) if groups
-               else np.zeros(0, dtype=np.intp))
+        idx = (
+            np.sort(np.concatenate([sel for _, sel in groups]))
+            if groups
+            else np.zeros(0, dtype=np.intp)
+        )
         key = (idx.tobytes(), dense)
         hit = self._corrections.get(key)
         if hit is None:
@@ -385,21 +421,24 @@ class FastFaults:
             a_st = sp.csr_matrix((self.a_e[idx], (i, j)), shape=shape)
             b_st = sp.csr_matrix((self.b_e[idx], (i, j)), shape=shape)
             arm_st = sp.csr_matrix((-self.arm_e[idx], (i, j)), shape=shape)
-            w_pos, w_rest = linear_blocks(a_st, b_st, arm_st, self.n_dof, team.width,
-                                          self.k2, self.lam)
+            w_pos, w_rest = linear_blocks(
+                a_st, b_st, arm_st, self.n_dof, team.width, self.k2, self.lam
+            )
             gain = np.where(self.hover, self.hold_gain, 0.0)
             if gain.any():
                 zero = sp.csr_matrix(shape)
-                hold, _ = linear_blocks(sp.diags(gain).tocsr(), zero, zero, self.n_dof,
-                                        team.width, self.k2, self.lam)
+                hold, _ = linear_blocks(
+                    sp.diags(gain).tocsr(), zero, zero, self.n_dof, team.width, self.k2, self.lam
+                )
                 w_rest = w_rest + hold
             hit = (w_pos.toarray(), w_rest.toarray()) if dense else (w_pos, w_rest)
             self._corrections[key] = hit
         return scale * hit[0] + hit[1]
 
     # ------------------------------------------------------------- wind in the sampled plant
-    def plant_rk4(self, x: np.ndarray, act: Actuation, t: float, h: float,
-                  substeps: int) -> np.ndarray:
+    def plant_rk4(
+        self, x: np.ndarray, act: Actuation, t: float, h: float, substeps: int
+    ) -> np.ndarray:
         """integrate.run_sampled's RK4 sub-steps under held commands, with the drag."""
         thrust = np.ascontiguousarray(act.rotor_thrusts, dtype=float)
         torque = np.ascontiguousarray(act.joint_torques, dtype=float)
@@ -409,8 +448,9 @@ class FastFaults:
             hh = np.array([h])
             for m in range(substeps):
                 ts = t + m * h
-                stages = np.concatenate([self._uniform(ts), self._uniform(ts + 0.5 * h),
-                                         self._uniform(ts + h)])
+                stages = np.concatenate(
+                    [self._uniform(ts), self._uniform(ts + 0.5 * h), self._uniform(ts + h)]
+                )
                 arrays = (x, thrust, torque, hh, stages, self.drag)
                 x = self._step.call_block(n, arrays, [v.ctypes.data for v in arrays])
             return x
@@ -442,5 +482,13 @@ class FastFaults:
 
     def report(self, result: Any) -> dict[str, Any]:
         """What the faults did in this run (stored in ``result.extra["faults"]``)."""
-        return fault_report(result, self.seed, self.timeline, self.drops, True, self.rate,
-                            self.wind, self.external_force)
+        return fault_report(
+            result,
+            self.seed,
+            self.timeline,
+            self.drops,
+            True,
+            self.rate,
+            self.wind,
+            self.external_force,
+        )

@@ -21,9 +21,15 @@ from quadmanip.sim.fast.graphs import laplacian
 from quadmanip.sim.fast.pairs import Pairs
 
 
-def linear_blocks(lap_a: sp.spmatrix, lap_b: sp.spmatrix, arm: sp.spmatrix, n_dof: int,
-                  width: int, k2: np.ndarray, lambda_alpha: np.ndarray,
-                  ) -> tuple[sp.csr_matrix, sp.csr_matrix]:
+def linear_blocks(
+    lap_a: sp.spmatrix,
+    lap_b: sp.spmatrix,
+    arm: sp.spmatrix,
+    n_dof: int,
+    width: int,
+    k2: np.ndarray,
+    lambda_alpha: np.ndarray,
+) -> tuple[sp.csr_matrix, sp.csr_matrix]:
     """(W_pos, W_rest) = (−L_A ⊗ (f ← p), −L_B ⊗ (f ← ṗ) + K²_α A ⊗ (arm ← Λ_α α + α̇)).
 
     The part of w linear in x is (s(t) W_pos + W_rest) x + c(t); the same blocks, built
@@ -41,10 +47,11 @@ def linear_blocks(lap_a: sp.spmatrix, lap_b: sp.spmatrix, arm: sp.spmatrix, n_do
     rest = sp.kron(-lap_b, block([0, 1, 2], [k, k + 1, k + 2], ones), format="csr")
     if p:
         rest = rest + sp.kron(
-            arm, block(arm_rows, [6 + j for j in range(p)], k2 * lambda_alpha), format="csr",
+            arm,
+            block(arm_rows, [6 + j for j in range(p)], k2 * lambda_alpha),
+            format="csr",
         )
-        rest = rest + sp.kron(arm, block(arm_rows, [k + 6 + j for j in range(p)], k2),
-                              format="csr")
+        rest = rest + sp.kron(arm, block(arm_rows, [k + 6 + j for j in range(p)], k2), format="csr")
     return w_pos.tocsr(), rest.tocsr()
 
 
@@ -65,8 +72,9 @@ class MessageTerms:
     # from PairTerms: (positions, pairs, t, velocities) -> −Σ_j f_ij of the safety filter
     avoidance_gradient: Callable[..., np.ndarray]
 
-    def set_graphs(self, adjacency_a: sp.spmatrix, adjacency_b: sp.spmatrix,
-                   key: Any = None) -> None:
+    def set_graphs(
+        self, adjacency_a: sp.spmatrix, adjacency_b: sp.spmatrix, key: Any = None
+    ) -> None:
         """Make A and B the graphs in force (the arm coupling follows A); ``key`` names
         the pair for a cache, so that returning to an edge set costs nothing."""
         cache: dict[Any, tuple] = self.__dict__.setdefault("_graph_cache", {})
@@ -86,21 +94,39 @@ class MessageTerms:
         self._lap_b: Any = self.lap_b.toarray() if dense else self.lap_b
         self._arm: Any = self.arm.toarray() if dense else self.arm
         self._w_pos, self._w_rest = linear_blocks(
-            self.lap_a, self.lap_b, self.arm, self.n_dof, self.width, self.k2,
-            self.lambda_alpha)
+            self.lap_a, self.lap_b, self.arm, self.n_dof, self.width, self.k2, self.lambda_alpha
+        )
         if self.small:
             self._w_pos_dense = self._w_pos.toarray()
             self._w_rest_dense = self._w_rest.toarray()
         self._linear_cache: dict[Any, tuple[np.ndarray, np.ndarray]] = {}
         if key is not None:
-            names = ("adjacency_a", "adjacency_b", "lap_a", "lap_b", "arm", "_lap_a", "_lap_b",
-                     "_arm", "_w_pos", "_w_rest", "_w_pos_dense", "_w_rest_dense",
-                     "_linear_cache")
+            names = (
+                "adjacency_a",
+                "adjacency_b",
+                "lap_a",
+                "lap_b",
+                "arm",
+                "_lap_a",
+                "_lap_b",
+                "_arm",
+                "_w_pos",
+                "_w_rest",
+                "_w_pos_dense",
+                "_w_rest_dense",
+                "_linear_cache",
+            )
             cache[key] = (key, {k: self.__dict__[k] for k in names if k in self.__dict__})
 
     def messages(
-        self, t: float, q: np.ndarray, qd: np.ndarray, alpha_d: np.ndarray,
-        alpha_d_rate: np.ndarray, pairs: Pairs, x: np.ndarray | None = None,
+        self,
+        t: float,
+        q: np.ndarray,
+        qd: np.ndarray,
+        alpha_d: np.ndarray,
+        alpha_d_rate: np.ndarray,
+        pairs: Pairs,
+        x: np.ndarray | None = None,
     ) -> np.ndarray:
         """w (n, 3 + p): what each agent hears from its neighbours and senses within R.
 
@@ -118,15 +144,22 @@ class MessageTerms:
         return self._explicit_messages(scale, q, qd, alpha_d, alpha_d_rate, pairs, t)
 
     def _explicit_messages(
-        self, scale: float, q: np.ndarray, qd: np.ndarray, alpha_d: np.ndarray,
-        alpha_d_rate: np.ndarray, pairs: Pairs | None, t: float = 0.0,
+        self,
+        scale: float,
+        q: np.ndarray,
+        qd: np.ndarray,
+        alpha_d: np.ndarray,
+        alpha_d_rate: np.ndarray,
+        pairs: Pairs | None,
+        t: float = 0.0,
     ) -> np.ndarray:
         """w term by term, as control.position/manipulator write them (sparse for large n)."""
         positions, velocities = q[:, 0:3], qd[:, 0:3]
         w = np.empty((self.n, self.m))
         consensus = self._lap_a @ (positions - self.offsets)
-        grad = (self.avoidance_gradient(positions, pairs, t, velocities) if pairs is not None
-                else 0.0)
+        grad = (
+            self.avoidance_gradient(positions, pairs, t, velocities) if pairs is not None else 0.0
+        )
         w[:, 0:3] = -grad - scale * consensus - self._lap_b @ velocities
         ref_rate = -self.lambda_alpha * (q[:, 6:] - alpha_d) + alpha_d_rate
         w[:, 3:] = self.k2 * (self._arm @ (qd[:, 6:] - ref_rate))

@@ -85,6 +85,7 @@ def _cpu_tag() -> str:
     """The CPU as far as the flags depend on it (nothing with QUADMANIP_PORTABLE=1)."""
     return "" if os.environ.get("QUADMANIP_PORTABLE") else _cpu_identity()
 
+
 #: Agents per batch from which the C loop is split over OpenMP threads.
 PARALLEL_MIN_AGENTS = 512
 
@@ -181,7 +182,10 @@ def library_flags(cc: str) -> list[str]:
 def library_digest(source: str, cc: str) -> str:
     """The cache key: the C file, the compiler, its flags, CasADi's version and the CPU."""
     parts = [
-        source, compiler_identity(cc), " ".join(library_flags(cc)), ca.CasadiMeta.version(),
+        source,
+        compiler_identity(cc),
+        " ".join(library_flags(cc)),
+        ca.CasadiMeta.version(),
         _cpu_tag(),
     ]
     return hashlib.sha256("\0".join(parts).encode()).hexdigest()[:20]
@@ -207,13 +211,15 @@ def _compile(source: str, cc: str, target: Path) -> None:
         partial = Path(tmp, target.name)
         result = subprocess.run(
             [cc, *flags, str(src_path), "-o", str(partial), "-lm"],
-            capture_output=True, text=True,
+            capture_output=True,
+            text=True,
         )
         if result.returncode != 0 and any(f in flags for f in NATIVE_FLAGS):
             portable = [f for f in flags if f not in NATIVE_FLAGS]
             result = subprocess.run(
                 [cc, *portable, str(src_path), "-o", str(partial), "-lm"],
-                capture_output=True, text=True,
+                capture_output=True,
+                text=True,
             )
         if result.returncode != 0:
             raise NativeUnavailable(
@@ -272,14 +278,19 @@ class FunctionInfo:
 
     def to_json(self) -> dict:
         return {
-            "name": self.name, "nnz_in": self.nnz_in, "nnz_out": self.nnz_out,
-            "shape_out": self.shape_out, "pattern_out": self.pattern_out,
+            "name": self.name,
+            "nnz_in": self.nnz_in,
+            "nnz_out": self.nnz_out,
+            "shape_out": self.shape_out,
+            "pattern_out": self.pattern_out,
         }
 
     @classmethod
     def from_json(cls, data: dict) -> FunctionInfo:
         return cls(
-            data["name"], tuple(data["nnz_in"]), tuple(data["nnz_out"]),
+            data["name"],
+            tuple(data["nnz_in"]),
+            tuple(data["nnz_out"]),
             tuple(tuple(s) for s in data["shape_out"]),  # type: ignore[misc]
             tuple((tuple(r), tuple(c)) for r, c in data["pattern_out"]),
         )
@@ -314,8 +325,10 @@ class BatchFunction:
         """Raise if an input has the wrong size, dtype or layout (once, before the loop)."""
         for i, a in enumerate(inputs):
             size = self.nnz_in[i]
-            ok = a.dtype == np.float64 and a.flags.c_contiguous and (
-                a.shape == (size,) or a.shape == (n, size)
+            ok = (
+                a.dtype == np.float64
+                and a.flags.c_contiguous
+                and (a.shape == (size,) or a.shape == (n, size))
             )
             if not ok:
                 raise ValueError(
@@ -360,8 +373,11 @@ class NativeLibrary:
     """
 
     def __init__(
-        self, build: Callable[[], tuple[list[ca.Function], ca.Function | None]],
-        tag: str = "cl", robot: str | None = None, key: str | None = None,
+        self,
+        build: Callable[[], tuple[list[ca.Function], ca.Function | None]],
+        tag: str = "cl",
+        robot: str | None = None,
+        key: str | None = None,
     ) -> None:
         cc = _compiler()
         if cc is None:
@@ -382,10 +398,14 @@ class NativeLibrary:
                 _compile(source, cc, target)
             infos, has_rk4 = [FunctionInfo.of(f) for f in functions], rk4 is not None
             if entry is not None:
-                write_index(entry, {
-                    "library": target.name, "functions": [i.to_json() for i in infos],
-                    "rk4": has_rk4,
-                })
+                write_index(
+                    entry,
+                    {
+                        "library": target.name,
+                        "functions": [i.to_json() for i in infos],
+                        "rk4": has_rk4,
+                    },
+                )
         else:
             target, infos, has_rk4 = loaded
         self.path = target
@@ -395,8 +415,15 @@ class NativeLibrary:
         if has_rk4:
             c = self._lib.batch_rk4
             c.restype = ctypes.c_int
-            c.argtypes = [ctypes.c_longlong, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p,
-                          ctypes.c_double, ctypes.c_longlong, ctypes.c_void_p]
+            c.argtypes = [
+                ctypes.c_longlong,
+                ctypes.c_void_p,
+                ctypes.c_void_p,
+                ctypes.c_void_p,
+                ctypes.c_double,
+                ctypes.c_longlong,
+                ctypes.c_void_p,
+            ]
             self._rk4 = c
 
     @staticmethod
@@ -414,7 +441,12 @@ class NativeLibrary:
         return self.functions[name]
 
     def rk4(
-        self, x: np.ndarray, thrust: np.ndarray, torque: np.ndarray, h: float, substeps: int,
+        self,
+        x: np.ndarray,
+        thrust: np.ndarray,
+        torque: np.ndarray,
+        h: float,
+        substeps: int,
     ) -> np.ndarray:
         """``substeps`` RK4 steps of length h of every agent's plant; x is (n, 2k)."""
         if self._rk4 is None:
@@ -423,8 +455,15 @@ class NativeLibrary:
         thrust = np.ascontiguousarray(thrust, dtype=np.float64)
         torque = np.ascontiguousarray(torque, dtype=np.float64)
         out = np.empty_like(x)
-        status = self._rk4(x.shape[0], x.ctypes.data, thrust.ctypes.data, torque.ctypes.data,
-                           float(h), int(substeps), out.ctypes.data)
+        status = self._rk4(
+            x.shape[0],
+            x.ctypes.data,
+            thrust.ctypes.data,
+            torque.ctypes.data,
+            float(h),
+            int(substeps),
+            out.ctypes.data,
+        )
         if status:
             raise RuntimeError(f"plant step: the compiled function failed ({status})")
         return out

@@ -151,8 +151,9 @@ class PairTerms:
             velocities = pairs.velocities if flt is not None and flt.reads_velocity else None
             if velocities is None and flt is not None and flt.reads_velocity:
                 velocities = np.zeros_like(positions)
-            pairs.view = pair_view(pairs.t, pairs.i, pairs.j, positions, velocities,
-                                   diff=pairs.diff, d2=pairs.d2)
+            pairs.view = pair_view(
+                pairs.t, pairs.i, pairs.j, positions, velocities, diff=pairs.diff, d2=pairs.d2
+            )
         return pairs.view
 
     def _fade(self, pairs: Pairs) -> tuple[np.ndarray, np.ndarray] | None:
@@ -161,8 +162,13 @@ class PairTerms:
             return None
         return range_fade(np.sqrt(pairs.d2), self.reach)
 
-    def avoidance_gradient(self, positions: np.ndarray, pairs: Pairs, t: float = 0.0,
-                           velocities: np.ndarray | None = None) -> np.ndarray:
+    def avoidance_gradient(
+        self,
+        positions: np.ndarray,
+        pairs: Pairs,
+        t: float = 0.0,
+        velocities: np.ndarray | None = None,
+    ) -> np.ndarray:
         """−Σ_j f_ij, the safety filter's push on each agent with its sign reversed (for
         the potential: Σ_{j≠i} ∂V_ij/∂p_i of eq. 43), (n, 3); zeros without a filter.
 
@@ -178,8 +184,10 @@ class PairTerms:
             return np.zeros((n, 3))  # nobody within the filter's radius
         push = np.asarray(flt.pair_force(self._view(pairs, positions)), dtype=float)
         if push.shape != (pairs.i.size, 3):
-            raise ValueError(f"avoidance.kind: the safety filter's pair_force returned shape "
-                             f"{push.shape} for {pairs.i.size} pairs; it must be (P, 3)")
+            raise ValueError(
+                f"avoidance.kind: the safety filter's pair_force returned shape "
+                f"{push.shape} for {pairs.i.size} pairs; it must be (P, 3)"
+            )
         force = -push  # exactly the potential's c (p_i − p_j)
         fade = self._fade(pairs)
         if fade is not None:
@@ -195,8 +203,9 @@ class PairTerms:
             grad[self.mute] = 0.0
         return grad
 
-    def _pair_blocks(self, positions: np.ndarray,
-                     pairs: Pairs) -> tuple[np.ndarray, np.ndarray | None]:
+    def _pair_blocks(
+        self, positions: np.ndarray, pairs: Pairs
+    ) -> tuple[np.ndarray, np.ndarray | None]:
         """(B_p, B_v) = (−∂f_ij/∂p_i, −∂f_ij/∂v_i) per pair (P, 3, 3); for the potential
         B_p = c I + 2 c' d dᵀ, d = p_i − p_j, its Hessian block. A filter without a
         Jacobian of its own is differenced (control.safety.numeric_pair_jacobian)."""
@@ -227,20 +236,25 @@ class PairTerms:
         keep = (~self.mute).astype(float)
         return keep[pairs.i][:, None, None], keep[pairs.j][:, None, None]
 
-    def add_hessian_dense(self, dw: np.ndarray, positions: np.ndarray, pairs: Pairs,
-                          flat: dict[str, np.ndarray]) -> None:
+    def add_hessian_dense(
+        self, dw: np.ndarray, positions: np.ndarray, pairs: Pairs, flat: dict[str, np.ndarray]
+    ) -> None:
         """Add the filter's part of ∂w/∂x to the dense ``dw`` (small teams, all pairs);
         ``flat``: where each pair's 3×3 position block goes (velocity blocks: n_dof on)."""
         wi, wj = self._row_weights(pairs)
         out = dw.reshape(-1)
-        for shift, blocks in zip((0, self.n_dof), self._pair_blocks(positions, pairs),
-                                 strict=True):
+        for shift, blocks in zip((0, self.n_dof), self._pair_blocks(positions, pairs), strict=True):
             if blocks is None:
                 continue
-            for key, value in (("ii", -wi * blocks), ("ij", wi * blocks),
-                               ("jj", -wj * blocks), ("ji", wj * blocks)):
-                np.add.at(out, flat[key].ravel() + shift,
-                          np.broadcast_to(value, blocks.shape).ravel())
+            for key, value in (
+                ("ii", -wi * blocks),
+                ("ij", wi * blocks),
+                ("jj", -wj * blocks),
+                ("ji", wj * blocks),
+            ):
+                np.add.at(
+                    out, flat[key].ravel() + shift, np.broadcast_to(value, blocks.shape).ravel()
+                )
 
     def hessian_sparse(self, positions: np.ndarray, pairs: Pairs) -> sp.csr_matrix:
         """∂w_f/∂x from the filter: +B_ij off the diagonal, −Σ_j B_ij on it (positions, and
@@ -251,14 +265,15 @@ class PairTerms:
         i, j = pairs.i[:, None, None], pairs.j[:, None, None]
         rows = np.concatenate([i * m + a, i * m + a, j * m + a, j * m + a]).ravel()
         out = sp.csr_matrix((n * m, n * width))
-        for shift, blocks in zip((0, self.n_dof), self._pair_blocks(positions, pairs),
-                                 strict=True):
+        for shift, blocks in zip((0, self.n_dof), self._pair_blocks(positions, pairs), strict=True):
             if blocks is None:
                 continue
             bi = np.broadcast_to(wi * blocks, blocks.shape)
             bj = np.broadcast_to(wj * blocks, blocks.shape)
-            cols = np.concatenate([i * width + b, j * width + b, j * width + b,
-                                   i * width + b]).ravel() + shift
+            cols = (
+                np.concatenate([i * width + b, j * width + b, j * width + b, i * width + b]).ravel()
+                + shift
+            )
             vals = np.concatenate([-bi, bi, -bj, bj]).ravel()
             part = sp.coo_matrix((vals, (rows, cols)), shape=(n * m, n * width)).tocsr()
             out = part if shift == 0 else out + part

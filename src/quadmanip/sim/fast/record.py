@@ -25,8 +25,16 @@ from quadmanip.sim.fast.team import Pairs
 from quadmanip.sim.result import Event
 from quadmanip.sim.signals import Signals
 
-SERIES = ("time", "state", "euler_desired", "rotor_thrusts", "joint_torques",
-          "joint_targets", "saturated", "joint_saturated")
+SERIES = (
+    "time",
+    "state",
+    "euler_desired",
+    "rotor_thrusts",
+    "joint_torques",
+    "joint_targets",
+    "saturated",
+    "joint_saturated",
+)
 #: A streamed run keeps at most about this many bytes of samples in memory.
 CHUNK_BYTES = 64 * 2**20
 
@@ -42,7 +50,8 @@ class PairStats:
     def window(self, start: int, stop: int) -> PairStats:
         """Samples start … stop − 1, renumbered from 0."""
         return PairStats(
-            self.min_distance[start:stop], self.min_pair[start:stop],
+            self.min_distance[start:stop],
+            self.min_pair[start:stop],
             [(k - start, i, j, d) for k, i, j, d in self.close if start <= k < stop],
         )
 
@@ -55,10 +64,17 @@ def sample_bytes(n: int, width: int, p: int) -> int:
 class Recorder:
     """Samples of one run: ``record`` fills the next row of every series."""
 
-    def __init__(self, capacity: int, n: int, width: int, n_dof: int, p: int,
-                 safe_distance: float, sink: Any = None,
-                 chunk_result: Callable[[dict[str, np.ndarray], PairStats], Any] | None = None,
-                 ) -> None:
+    def __init__(
+        self,
+        capacity: int,
+        n: int,
+        width: int,
+        n_dof: int,
+        p: int,
+        safe_distance: float,
+        sink: Any = None,
+        chunk_result: Callable[[dict[str, np.ndarray], PairStats], Any] | None = None,
+    ) -> None:
         self.n, self.width, self.n_dof, self.p = n, width, n_dof, p
         self.safe_distance = safe_distance
         self.sink, self.chunk_result = sink, chunk_result
@@ -74,8 +90,9 @@ class Recorder:
         self.joint_targets = np.empty((rows, n, p))
         self.saturated = np.empty((rows, n, 4), dtype=bool)
         self.joint_saturated = np.empty((rows, n, p), dtype=bool)
-        self.pair_stats = PairStats(np.full(capacity, np.nan),
-                                    np.full((capacity, 2), -1, dtype=np.int64))
+        self.pair_stats = PairStats(
+            np.full(capacity, np.nan), np.full((capacity, 2), -1, dtype=np.int64)
+        )
         self.count = 0  # samples logged
         self.flushed = 0  # of which already in the sink
         self._last_time = -math.inf
@@ -136,8 +153,7 @@ class Recorder:
             ps.min_pair[k] = (pairs.i[c], pairs.j[c])
             r2 = self.safe_distance * self.safe_distance
             for idx in np.flatnonzero(pairs.d2 <= r2):
-                ps.close.append((k, int(pairs.i[idx]), int(pairs.j[idx]),
-                                 math.sqrt(pairs.d2[idx])))
+                ps.close.append((k, int(pairs.i[idx]), int(pairs.j[idx]), math.sqrt(pairs.d2[idx])))
         elif np.all(np.isfinite(x[:, 0:3])):
             from scipy.spatial import cKDTree
 

@@ -126,9 +126,7 @@ def run_continuous_fast(
     def make_stepper(t0: float, y0: np.ndarray, t1: float) -> Stepper:
         if method == "RK4":
             return RK4Stepper(fun, y0, t1, fixed_dt, t0)
-        solver = SOLVERS[method](
-            fun, t0, y0, t1, rtol=rtol, atol=atol, max_step=max_step, jac=jac
-        )
+        solver = SOLVERS[method](fun, t0, y0, t1, rtol=rtol, atol=atol, max_step=max_step, jac=jac)
         return ScipyStepper(solver)
 
     segment = 0

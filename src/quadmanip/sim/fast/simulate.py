@@ -49,8 +49,7 @@ def wants_stream(scenario: Scenario) -> bool:
     return bool(stream)
 
 
-def simulate_fast(scenario: Scenario, progress: Progress | None = None,
-                  sink: Any = None) -> Result:
+def simulate_fast(scenario: Scenario, progress: Progress | None = None, sink: Any = None) -> Result:
     """As :func:`quadmanip.sim.simulate.simulate`, on compiled kernels (the same Result).
 
     ``sink`` (e.g. :class:`quadmanip.io.stream.TrajectoryStream`) receives the logged
@@ -66,11 +65,21 @@ def simulate_fast(scenario: Scenario, progress: Progress | None = None,
     n = team.n
     position_adjacency = adjacency.toarray() if n <= DENSE_ADJACENCY_MAX else adjacency
     base = Result(
-        time=np.zeros(0), q=np.zeros((0, n, team.n_dof)), qd=np.zeros((0, n, team.n_dof)),
-        euler_desired=np.zeros((0, n, 3)), rotor_thrusts=np.zeros((0, n, 4)),
-        joint_torques=np.zeros((0, n, team.p)), joint_targets=np.zeros((0, n, team.p)),
-        saturated=np.zeros((0, n, 4), dtype=bool), status="running", events=[],
-        wall_time=0.0, steps=0, rhs_evaluations=0, scenario=scenario, offsets=offsets,
+        time=np.zeros(0),
+        q=np.zeros((0, n, team.n_dof)),
+        qd=np.zeros((0, n, team.n_dof)),
+        euler_desired=np.zeros((0, n, 3)),
+        rotor_thrusts=np.zeros((0, n, 4)),
+        joint_torques=np.zeros((0, n, team.p)),
+        joint_targets=np.zeros((0, n, team.p)),
+        saturated=np.zeros((0, n, 4), dtype=bool),
+        status="running",
+        events=[],
+        wall_time=0.0,
+        steps=0,
+        rhs_evaluations=0,
+        scenario=scenario,
+        offsets=offsets,
         position_adjacency=position_adjacency,
         detection_radius=scenario.avoidance.detection_radius,
         safe_distance=scenario.avoidance.safe_distance,
@@ -80,26 +89,56 @@ def simulate_fast(scenario: Scenario, progress: Progress | None = None,
         k = team.n_dof
         state = series["state"]
         return dataclasses.replace(
-            base, time=series["time"], q=state[:, :, :k], qd=state[:, :, k : 2 * k],
-            euler_desired=series["euler_desired"], rotor_thrusts=series["rotor_thrusts"],
-            joint_torques=series["joint_torques"], joint_targets=series["joint_targets"],
-            saturated=series["saturated"], joint_saturated=series["joint_saturated"],
+            base,
+            time=series["time"],
+            q=state[:, :, :k],
+            qd=state[:, :, k : 2 * k],
+            euler_desired=series["euler_desired"],
+            rotor_thrusts=series["rotor_thrusts"],
+            joint_torques=series["joint_torques"],
+            joint_targets=series["joint_targets"],
+            saturated=series["saturated"],
+            joint_saturated=series["joint_saturated"],
             extra={"pair_stats": stats},
         )
 
-    rec = Recorder(log_capacity(scenario), n, team.width, team.n_dof, team.p,
-                   scenario.avoidance.safe_distance, sink=sink, chunk_result=chunk_result)
+    rec = Recorder(
+        log_capacity(scenario),
+        n,
+        team.width,
+        team.n_dof,
+        team.p,
+        scenario.avoidance.safe_distance,
+        sink=sink,
+        chunk_result=chunk_result,
+    )
     if ctl.rate is None:
         run_continuous_fast(
-            team, x0, scenario.duration, out.sample_dt, monitor, rec,
-            method=solver.method, rtol=solver.rtol, atol=solver.atol,
-            max_step=solver.max_step, fixed_dt=solver.dt, progress=progress,
+            team,
+            x0,
+            scenario.duration,
+            out.sample_dt,
+            monitor,
+            rec,
+            method=solver.method,
+            rtol=solver.rtol,
+            atol=solver.atol,
+            max_step=solver.max_step,
+            fixed_dt=solver.dt,
+            progress=progress,
         )
     else:
         check_control_rate_fast(team, ctl.rate)
         run_sampled_fast(
-            team, x0, scenario.duration, ctl.rate, out.sample_dt, monitor, rec,
-            plant_dt=solver.dt, use_desired_rate=ctl.desired_rate == "filtered",
+            team,
+            x0,
+            scenario.duration,
+            ctl.rate,
+            out.sample_dt,
+            monitor,
+            rec,
+            plant_dt=solver.dt,
+            use_desired_rate=ctl.desired_rate == "filtered",
             progress=progress,
         )
     series = rec.series()

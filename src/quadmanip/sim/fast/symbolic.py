@@ -51,10 +51,20 @@ from quadmanip.model.symbolic import (
 from quadmanip.registry import PluginError
 
 __all__ = [
-    "PARAMETERS", "ClosedLoopSymbols", "LeanTerms", "closed_loop_symbols",
-    "continuous_functions", "drag_generalized_force", "fault_input_size", "lean_terms",
-    "mass_function", "parameter_size", "parameter_vector", "plant_acceleration",
-    "sampled_functions", "wind_functions",
+    "PARAMETERS",
+    "ClosedLoopSymbols",
+    "LeanTerms",
+    "closed_loop_symbols",
+    "continuous_functions",
+    "drag_generalized_force",
+    "fault_input_size",
+    "lean_terms",
+    "mass_function",
+    "parameter_size",
+    "parameter_vector",
+    "plant_acceleration",
+    "sampled_functions",
+    "wind_functions",
 ]
 
 #: Parameter layout common to every law: name -> length (−1: one per joint, p); a law's
@@ -76,8 +86,9 @@ def _layout(p: int, law: Law | None) -> list[tuple[str, int, object]]:
     if law is not None:
         for name, extra in _law(law).parameters.items():
             if any(name == have for have, _, _ in out):
-                raise PluginError(f"control.law: parameter {name!r} is a common one; "
-                                  "choose another name")
+                raise PluginError(
+                    f"control.law: parameter {name!r} is a common one; choose another name"
+                )
             out.append((name, p if extra.size < 0 else extra.size, extra.default))
     return out
 
@@ -185,8 +196,9 @@ def fault_input_size(spec: AerialManipulatorSpec) -> int:
     return 10 + 4 * nb
 
 
-def drag_generalized_force(spec: AerialManipulatorSpec, q: ca.SX, qd: ca.SX, wind: ca.SX,
-                           drag: ca.SX) -> ca.SX:
+def drag_generalized_force(
+    spec: AerialManipulatorSpec, q: ca.SX, qd: ca.SX, wind: ca.SX, drag: ca.SX
+) -> ca.SX:
     """Σ_b J_v,bᵀ k_b (w_b − J_v,b q̇): linear drag on every body's centre of mass, with
     w_b the wind at that centre (quadmanip.sim.faults.wind.drag_force)."""
     out = ca.SX.zeros(spec.n_dof)
@@ -203,7 +215,9 @@ def _checked(out: LawOutput, law: AgentLaw, k: int, n_mem: int, sampled: bool) -
         raise PluginError(f"{where}: build() must return a LawOutput, got {type(out).__name__}")
     memory = out.memory_next if sampled else out.memory_rate
     need: list[tuple[str, ca.SX | None, int]] = [
-        ("u", out.u, k), ("euler_desired", out.euler_desired, 3)]
+        ("u", out.u, k),
+        ("euler_desired", out.euler_desired, 3),
+    ]
     if n_mem:
         need.append(("memory_next" if sampled else "memory_rate", memory, n_mem))
         if out.memory_start is not None:
@@ -211,14 +225,19 @@ def _checked(out: LawOutput, law: AgentLaw, k: int, n_mem: int, sampled: bool) -
     for name, value, size in need:
         if value is None or not isinstance(value, ca.SX) or value.shape != (size, 1):
             got = "None" if value is None else getattr(value, "shape", type(value).__name__)
-            raise PluginError(f"{where}: LawOutput.{name} must be an SX column of {size} "
-                              f"entries, got {got}")
+            raise PluginError(
+                f"{where}: LawOutput.{name} must be an SX column of {size} entries, got {got}"
+            )
     return out
 
 
-def closed_loop_symbols(spec: AerialManipulatorSpec, faulty: bool = False,
-                        sensed: bool = False, law: Law = "simplified",
-                        sampled: bool = False) -> ClosedLoopSymbols:
+def closed_loop_symbols(
+    spec: AerialManipulatorSpec,
+    faulty: bool = False,
+    sensed: bool = False,
+    law: Law = "simplified",
+    sampled: bool = False,
+) -> ClosedLoopSymbols:
     """One agent's controller (the law ``law``), actuators and plant.
 
     ``sampled``: the law runs at a fixed rate (its memory steps: ``memory_out`` is its
@@ -249,8 +268,18 @@ def closed_loop_symbols(spec: AerialManipulatorSpec, faulty: bool = False,
     mass, cor, grav = terms.mass, terms.coriolis, terms.gravity
 
     # the law: u = [u_f; u_τ; u_α], φ_d and its memory
-    me = AgentSymbols(q=q, qd=qd, memory=memory, w=w, ref=ref, gains=g, terms=terms,
-                      euler_memory=z, sampled=sampled, n_joints=p)
+    me = AgentSymbols(
+        q=q,
+        qd=qd,
+        memory=memory,
+        w=w,
+        ref=ref,
+        gains=g,
+        terms=terms,
+        euler_memory=z,
+        sampled=sampled,
+        n_joints=p,
+    )
     out = _checked(agent_law.build(me), agent_law, k, n_mem, sampled)
     u_f, u_tau, u_alpha = out.u[0:3], out.u[3:6], out.u[6:k]
     euler_d = out.euler_desired
@@ -276,28 +305,63 @@ def closed_loop_symbols(spec: AerialManipulatorSpec, faulty: bool = False,
     else:
         nb = (f.shape[0] - 10) // 4
         if sensed:  # the controller's estimate: q + [e_p, e_φ, 0], q̇ + [e_ṗ, 0]
-            seen = [q_true + ca.vertcat(f[0:6], ca.SX.zeros(p)),
-                    qd_true + ca.vertcat(f[6:9], ca.SX.zeros(3 + p))]
-            (euler_d, thrust_raw, thrust, u_alpha, torque, u_f, u_tau, memory_out,
-             memory_start) = ca.substitute(
-                [euler_d, thrust_raw, thrust, u_alpha, torque, u_f, u_tau, memory_out,
-                 memory_start], [q, qd], seen)
+            seen = [
+                q_true + ca.vertcat(f[0:6], ca.SX.zeros(p)),
+                qd_true + ca.vertcat(f[6:9], ca.SX.zeros(3 + p)),
+            ]
+            (euler_d, thrust_raw, thrust, u_alpha, torque, u_f, u_tau, memory_out, memory_start) = (
+                ca.substitute(
+                    [
+                        euler_d,
+                        thrust_raw,
+                        thrust,
+                        u_alpha,
+                        torque,
+                        u_f,
+                        u_tau,
+                        memory_out,
+                        memory_start,
+                    ],
+                    [q, qd],
+                    seen,
+                )
+            )
         thrust, torque = f[9] * thrust, f[9] * torque  # the actuation mask
         u = _applied_force(spec, q_true, thrust, torque) + drag_generalized_force(
-            spec, q_true, qd_true, f[10 : 10 + 3 * nb], f[10 + 3 * nb :])
+            spec, q_true, qd_true, f[10 : 10 + 3 * nb], f[10 + 3 * nb :]
+        )
         if sensed:  # the plant moves with its own state, not the controller's estimate
             plant = lean_terms(spec, q_true, qd_true)
             qdd = _cholesky_solve(plant.mass, u - plant.bias)
         else:
             qdd = _cholesky_solve(mass, u - cor @ qd - grav)
     return ClosedLoopSymbols(
-        q_true, qd_true, z, w, ref, par, euler_d, thrust_raw, thrust, u_alpha, torque, qdd,
-        ca.vertcat(u_f, u_tau, u_alpha), f, memory, memory_out, memory_start, g,
+        q_true,
+        qd_true,
+        z,
+        w,
+        ref,
+        par,
+        euler_d,
+        thrust_raw,
+        thrust,
+        u_alpha,
+        torque,
+        qdd,
+        ca.vertcat(u_f, u_tau, u_alpha),
+        f,
+        memory,
+        memory_out,
+        memory_start,
+        g,
     )
 
 
 def continuous_functions(
-    spec: AerialManipulatorSpec, filtered: bool, faulty: bool = False, sensed: bool = False,
+    spec: AerialManipulatorSpec,
+    filtered: bool,
+    faulty: bool = False,
+    sensed: bool = False,
     law: Law = "simplified",
 ) -> tuple[ca.Function, ca.Function, ca.Function]:
     """(rhs, jac, mass) of one agent's continuous closed loop, state x = [q, q̇(, z_φ)(, m)].
@@ -320,13 +384,15 @@ def continuous_functions(
     parts = [s.q, s.qd, s.z, s.memory] if filtered else [s.q, s.qd, s.memory]
     if filtered:
         x = ca.vertcat(s.q, s.qd, s.z, s.memory)
-        xdot = ca.vertcat(s.qd, s.qdd, (s.euler_desired - s.z) / s.gains["memory_time"],
-                          s.memory_out)
+        xdot = ca.vertcat(
+            s.qd, s.qdd, (s.euler_desired - s.z) / s.gains["memory_time"], s.memory_out
+        )
         outs = [xdot, *outs]
     else:  # no filter state: z = 0 (and rate_on = 0, so φ̇_d = 0)
         x = ca.vertcat(s.q, s.qd, s.memory)
-        outs = ca.substitute([ca.vertcat(s.qd, s.qdd, s.memory_out), *outs], [s.z],
-                             [ca.SX.zeros(3)])
+        outs = ca.substitute(
+            [ca.vertcat(s.qd, s.qdd, s.memory_out), *outs], [s.z], [ca.SX.zeros(3)]
+        )
     opts = {"cse": True}
     tag = "f" if filtered else "z"
     if s.f is not None:
@@ -341,7 +407,12 @@ def continuous_functions(
     # then takes the compiler minutes; where it is not larger it is the same expression
     jx = ca.horzcat(*[ca.jacobian(xd, part) for part in parts if part.numel()])
     jac = ca.Function(
-        f"cl_jac_{tag}", args, [jx, ca.jacobian(xd, s.w)], names, ["jx", "jw"], opts,
+        f"cl_jac_{tag}",
+        args,
+        [jx, ca.jacobian(xd, s.w)],
+        names,
+        ["jx", "jw"],
+        opts,
     )
     return rhs, jac, mass_function(spec)
 
@@ -363,19 +434,32 @@ def wind_functions(spec: AerialManipulatorSpec) -> tuple[ca.Function, ...]:
     x = ca.SX.sym("x", 2 * k)
     thrust, torque = ca.SX.sym("thrust", 4), ca.SX.sym("torque", p)
     opts = {"cse": True}
-    coms = ca.Function("cl_coms", [q], [ca.vertcat(*[b.com for b in symbolic_bodies(spec, q)])],
-                       ["q"], ["coms"], opts)
-    force = ca.Function("cl_drag", [q, qd, wind, drag],
-                        [drag_generalized_force(spec, q, qd, wind, drag)],
-                        ["q", "qd", "wind", "drag"], ["force"], opts)
+    coms = ca.Function(
+        "cl_coms",
+        [q],
+        [ca.vertcat(*[b.com for b in symbolic_bodies(spec, q)])],
+        ["q"],
+        ["coms"],
+        opts,
+    )
+    force = ca.Function(
+        "cl_drag",
+        [q, qd, wind, drag],
+        [drag_generalized_force(spec, q, qd, wind, drag)],
+        ["q", "qd", "wind", "drag"],
+        ["force"],
+        opts,
+    )
     xq, xv = x[:k], x[k:]
     terms = lean_terms(spec, xq, xv)
-    u = _applied_force(spec, xq, thrust, torque) + drag_generalized_force(
-        spec, xq, xv, wind, drag)
+    u = _applied_force(spec, xq, thrust, torque) + drag_generalized_force(spec, xq, xv, wind, drag)
     plant = ca.Function(
-        "cl_plant_wind", [x, thrust, torque, wind, drag],
+        "cl_plant_wind",
+        [x, thrust, torque, wind, drag],
         [ca.vertcat(xv, _cholesky_solve(terms.mass, u - terms.bias))],
-        ["x", "thrust", "torque", "wind", "drag"], ["xdot"], opts,
+        ["x", "thrust", "torque", "wind", "drag"],
+        ["xdot"],
+        opts,
     )
     h, stages = ca.SX.sym("h"), ca.SX.sym("stages", 9)
     at = [ca.repmat(stages[3 * i : 3 * i + 3], nb, 1) for i in range(3)]  # t, t + h/2, t + h
@@ -384,9 +468,12 @@ def wind_functions(spec: AerialManipulatorSpec) -> tuple[ca.Function, ...]:
     k3 = plant(x + 0.5 * h * k2, thrust, torque, at[1], drag)
     k4 = plant(x + h * k3, thrust, torque, at[2], drag)
     step = ca.Function(
-        "cl_step_wind", [x, thrust, torque, h, stages, drag],
+        "cl_step_wind",
+        [x, thrust, torque, h, stages, drag],
         [x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)],
-        ["x", "thrust", "torque", "h", "stages", "drag"], ["x_next"], opts,
+        ["x", "thrust", "torque", "h", "stages", "drag"],
+        ["x_next"],
+        opts,
     )
     return coms, force, plant, step
 
@@ -399,7 +486,8 @@ def mass_function(spec: AerialManipulatorSpec) -> ca.Function:
 
 
 def sampled_functions(
-    spec: AerialManipulatorSpec, law: Law = "simplified",
+    spec: AerialManipulatorSpec,
+    law: Law = "simplified",
 ) -> tuple[ca.Function, ca.Function, ca.Function]:
     """(control, plant_step, mass) for sampled-data control with a zero-order hold.
 
@@ -416,8 +504,10 @@ def sampled_functions(
     names_out = ["thrust", "thrust_raw", "torque", "torque_raw", "euler_d", "u"]
     if s.memory.numel():
         args, names = [*args, s.memory], [*names, "m"]
-        outs, names_out = [*outs, s.memory_out, s.memory_start], [
-            *names_out, "memory_next", "memory_start"]
+        outs, names_out = (
+            [*outs, s.memory_out, s.memory_start],
+            [*names_out, "memory_next", "memory_start"],
+        )
     control = ca.Function("cl_control", args, outs, names, names_out, opts)
     k = spec.n_dof
     p = spec.n_joints
@@ -427,8 +517,10 @@ def sampled_functions(
     h = ca.SX.sym("h")
     qs, vs = ca.SX.sym("qs", k), ca.SX.sym("vs", k)
     acc = ca.Function(
-        "plant_acc", [qs, vs, thrust, torque],
-        [plant_acceleration(spec, qs, vs, thrust, torque)], opts,
+        "plant_acc",
+        [qs, vs, thrust, torque],
+        [plant_acceleration(spec, qs, vs, thrust, torque)],
+        opts,
     )
 
     def deriv(y: ca.SX) -> ca.SX:
@@ -440,7 +532,11 @@ def sampled_functions(
     k4 = deriv(x + h * k3)
     x_next = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
     plant_step = ca.Function(
-        "cl_plant_step", [x, thrust, torque, h], [x_next],
-        ["x", "thrust", "torque", "h"], ["x_next"], opts,
+        "cl_plant_step",
+        [x, thrust, torque, h],
+        [x_next],
+        ["x", "thrust", "torque", "h"],
+        ["x_next"],
+        opts,
     )
     return control, plant_step, mass_function(spec)

@@ -53,9 +53,15 @@ def _index_key(parts: str, law: str, source: str | None) -> str | None:
 
 
 @lru_cache(maxsize=8)
-def continuous_library(spec: AerialManipulatorSpec, filtered: bool, faulty: bool = False,
-                       sensed: bool = False, law: str = "simplified",
-                       source: str | None = None, vm: bool = False) -> native.NativeLibrary:
+def continuous_library(
+    spec: AerialManipulatorSpec,
+    filtered: bool,
+    faulty: bool = False,
+    sensed: bool = False,
+    law: str = "simplified",
+    source: str | None = None,
+    vm: bool = False,
+) -> native.NativeLibrary:
     """The compiled (rhs, jac, mass) kernels of the continuous loop under the control law
     ``law`` (cached on disk, here); ``faulty``/``sensed``: the kernels with the fault
     input (symbolic.closed_loop_symbols). ``source``: the law's
@@ -71,8 +77,12 @@ def continuous_library(spec: AerialManipulatorSpec, filtered: bool, faulty: bool
 
 
 @lru_cache(maxsize=8)
-def sampled_library(spec: AerialManipulatorSpec, law: str = "simplified",
-                    source: str | None = None, vm: bool = False) -> native.NativeLibrary:
+def sampled_library(
+    spec: AerialManipulatorSpec,
+    law: str = "simplified",
+    source: str | None = None,
+    vm: bool = False,
+) -> native.NativeLibrary:
     """The compiled (control, plant RK4 step, mass) kernels of the sampled loop under the
     control law ``law`` (``source`` as for :func:`continuous_library`)."""
 
@@ -140,11 +150,16 @@ class FastTeam(PairTerms, MessageTerms):
         self.law = make_law(law)
         unknown = sorted(set(law_parameters or {}) - set(self.law.parameters))
         if unknown:
-            raise ValueError(f"law_parameters: {', '.join(unknown)} not parameters of the "
-                             f"law {law!r} ({', '.join(self.law.parameters) or 'none'})")
+            raise ValueError(
+                f"law_parameters: {', '.join(unknown)} not parameters of the "
+                f"law {law!r} ({', '.join(self.law.parameters) or 'none'})"
+            )
         self.memory_size = int(self.law.memory_size(k))
-        self.width = 2 * k + (3 if self.filtered_rate else 0) + (
-            self.memory_size if mode == "continuous" else 0)
+        self.width = (
+            2 * k
+            + (3 if self.filtered_rate else 0)
+            + (self.memory_size if mode == "continuous" else 0)
+        )
         self.gains = gains
         self.offsets = np.ascontiguousarray(offsets, dtype=float)
         self.joint_reference = joint_reference
@@ -166,10 +181,14 @@ class FastTeam(PairTerms, MessageTerms):
         self.set_graphs(adjacency_a, adjacency_b)
         lo, hi = thrust_limits
         self._par_common = dict(
-            k_p=gains.k_p, k_phi=gains.k_phi, lambda_phi=gains.lambda_phi,
-            k_alpha1=gains.k_alpha1, lambda_alpha=gains.lambda_alpha,
+            k_p=gains.k_p,
+            k_phi=gains.k_phi,
+            lambda_phi=gains.lambda_phi,
+            k_alpha1=gains.k_alpha1,
+            lambda_alpha=gains.lambda_alpha,
             feedforward=1.0 if attitude_feedforward else 0.0,
-            thrust_low=-np.inf if lo is None else lo, thrust_high=np.inf if hi is None else hi,
+            thrust_low=-np.inf if lo is None else lo,
+            thrust_high=np.inf if hi is None else hi,
             torque_limit=np.inf if torque_limit is None else torque_limit,
             period=0.0 if period is None else period,
             **dict(law_parameters or {}),
@@ -183,8 +202,15 @@ class FastTeam(PairTerms, MessageTerms):
         self.vm = vm_selected()
         if mode == "continuous":
             sensed = kernel == "faulty-sensed"
-            lib = continuous_library(spec, self.filtered_rate, self.faulty_kernel, sensed,
-                                     law, law_source_key(law) or "", self.vm)
+            lib = continuous_library(
+                spec,
+                self.filtered_rate,
+                self.faulty_kernel,
+                sensed,
+                law,
+                law_source_key(law) or "",
+                self.vm,
+            )
             tag = "f" if self.filtered_rate else "z"
             if self.faulty_kernel:
                 tag = ("Fs" if sensed else "F") + tag
@@ -213,10 +239,15 @@ class FastTeam(PairTerms, MessageTerms):
         return values.reshape(self.n_dof, self.n_dof, order="F")
 
     def _parameters(self, rate_on: bool, memory_time: float) -> np.ndarray:
-        return np.ascontiguousarray(symbolic.parameter_vector(
-            self.p, self.law, **self._par_common, rate_on=1.0 if rate_on else 0.0,
-            memory_time=memory_time,
-        ))
+        return np.ascontiguousarray(
+            symbolic.parameter_vector(
+                self.p,
+                self.law,
+                **self._par_common,
+                rate_on=1.0 if rate_on else 0.0,
+                memory_time=memory_time,
+            )
+        )
 
     # ------------------------------------------------------------------ references
     def reference(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -261,8 +292,9 @@ class FastTeam(PairTerms, MessageTerms):
             w = fs.adjust_messages(t, x, xs, w, self.soft_start(t))
         return xs, w, pairs
 
-    def _call(self, fun: native.BatchFunction, t: float, x: np.ndarray, w: np.ndarray,
-              par: np.ndarray) -> np.ndarray:
+    def _call(
+        self, fun: native.BatchFunction, t: float, x: np.ndarray, w: np.ndarray, par: np.ndarray
+    ) -> np.ndarray:
         """A continuous kernel on the true state x (plus the fault input, if it has one)."""
         ref = self.reference(t)[2]
         arrays: tuple[np.ndarray, ...] = (x, w, ref, par)
@@ -298,10 +330,12 @@ class FastTeam(PairTerms, MessageTerms):
             parts.append(x[:, x.shape[1] - mem :])
         return np.concatenate(parts, axis=1)
 
-    def signals(self, block: np.ndarray, offsets: np.ndarray, order: tuple[int, ...],
-                alpha_d: np.ndarray) -> Signals:
+    def signals(
+        self, block: np.ndarray, offsets: np.ndarray, order: tuple[int, ...], alpha_d: np.ndarray
+    ) -> Signals:
         """Signals from a kernel's output block; ``order`` = indices of (φ_d, thrust,
         thrust_raw, torque, torque_raw, u) among its outputs."""
+
         def out(o: int) -> np.ndarray:
             return block[:, offsets[o] : offsets[o + 1]]
 
@@ -400,8 +434,13 @@ class FastTeam(PairTerms, MessageTerms):
         return self._parameters(rate_on=rate_on, memory_time=memory_time)
 
     def control(
-        self, t: float, x: np.ndarray, memory: np.ndarray | None, par: np.ndarray,
-        pairs: Pairs, law_memory: np.ndarray | None = None,
+        self,
+        t: float,
+        x: np.ndarray,
+        memory: np.ndarray | None,
+        par: np.ndarray,
+        pairs: Pairs,
+        law_memory: np.ndarray | None = None,
     ) -> Signals:
         """The controller at one sample (``memory`` the φ_d filter's state, ``law_memory``
         the law's; None: zeros); ``pairs`` at the true positions (under sensing noise they
@@ -409,8 +448,13 @@ class FastTeam(PairTerms, MessageTerms):
         return self.law_step(t, x, memory, par, pairs, law_memory)[0]
 
     def law_step(
-        self, t: float, x: np.ndarray, memory: np.ndarray | None, par: np.ndarray,
-        pairs: Pairs, law_memory: np.ndarray | None = None,
+        self,
+        t: float,
+        x: np.ndarray,
+        memory: np.ndarray | None,
+        par: np.ndarray,
+        pairs: Pairs,
+        law_memory: np.ndarray | None = None,
     ) -> tuple[Signals, np.ndarray | None, np.ndarray | None]:
         """:meth:`control`, with the law's next memory and its start value (None, None for
         a law without memory)."""
@@ -442,8 +486,9 @@ class FastTeam(PairTerms, MessageTerms):
         off = self._control.offsets
         return sig, block[:, off[6] : off[7]], block[:, off[7] : off[8]]
 
-    def plant_step(self, x: np.ndarray, act: Actuation, h: float, substeps: int,
-                   t: float = 0.0) -> np.ndarray:
+    def plant_step(
+        self, x: np.ndarray, act: Actuation, h: float, substeps: int, t: float = 0.0
+    ) -> np.ndarray:
         """x after ``substeps`` RK4 steps of length h from time t under held commands (in
         C; with wind, stage by stage, the wind evaluated at each stage's bodies)."""
         if self.faults is not None and self.faults.wind is not None:

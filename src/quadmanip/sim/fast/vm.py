@@ -67,8 +67,10 @@ class VMBatchFunction:
         for i, a in enumerate(inputs):
             size = self.nnz_in[i]
             if not (a.shape == (size,) or a.shape == (n, size)):
-                raise ValueError(f"{self.name}: input {i} must be of shape ({size},) or "
-                                 f"({n}, {size}), got {a.shape}")
+                raise ValueError(
+                    f"{self.name}: input {i} must be of shape ({size},) or "
+                    f"({n}, {size}), got {a.shape}"
+                )
 
     def _mapped(self, n: int) -> ca.Function:
         if n not in self._maps:
@@ -81,8 +83,9 @@ class VMBatchFunction:
         block = self.call_block(n, arrays, [])
         return [block[:, self.offsets[o] : self.offsets[o + 1]] for o in range(len(self.nnz_out))]
 
-    def call_block(self, n: int, arrays: Sequence[np.ndarray],
-                   pointers: Sequence[int] = ()) -> np.ndarray:
+    def call_block(
+        self, n: int, arrays: Sequence[np.ndarray], pointers: Sequence[int] = ()
+    ) -> np.ndarray:
         """All agents' outputs as one (n, Σ nnz_out) block (``pointers`` unused)."""
         if n == 0:
             return np.empty((0, self.width_out))
@@ -99,8 +102,13 @@ class VMLibrary:
     indexed = False
     compiled = False
 
-    def __init__(self, build: Callable[[], tuple[list[ca.Function], ca.Function | None]],
-                 tag: str = "cl", robot: str | None = None, key: str | None = None) -> None:
+    def __init__(
+        self,
+        build: Callable[[], tuple[list[ca.Function], ca.Function | None]],
+        tag: str = "cl",
+        robot: str | None = None,
+        key: str | None = None,
+    ) -> None:
         functions, rk4 = build()
         self.functions = {f.name(): VMBatchFunction(f) for f in functions}
         self._rk4 = None if rk4 is None else VMBatchFunction(rk4)
@@ -108,8 +116,9 @@ class VMLibrary:
     def __getitem__(self, name: str) -> VMBatchFunction:
         return self.functions[name]
 
-    def rk4(self, x: np.ndarray, thrust: np.ndarray, torque: np.ndarray, h: float,
-            substeps: int) -> np.ndarray:
+    def rk4(
+        self, x: np.ndarray, thrust: np.ndarray, torque: np.ndarray, h: float, substeps: int
+    ) -> np.ndarray:
         """``substeps`` RK4 steps of length h of every agent's plant; x is (n, 2k)."""
         if self._rk4 is None:
             raise RuntimeError("this library has no plant step")
@@ -123,9 +132,13 @@ class VMLibrary:
         return x
 
 
-def load_library(build: Callable[[], tuple[list[ca.Function], ca.Function | None]],
-                 tag: str = "cl", robot: str | None = None, key: str | None = None,
-                 vm: bool = False) -> Any:
+def load_library(
+    build: Callable[[], tuple[list[ca.Function], ca.Function | None]],
+    tag: str = "cl",
+    robot: str | None = None,
+    key: str | None = None,
+    vm: bool = False,
+) -> Any:
     """The kernels of ``build``: compiled C (:class:`NativeLibrary`), or in CasADi's VM
     (:class:`VMLibrary`) when ``vm`` or no C compiler is found."""
     if vm or find_compiler() is None:

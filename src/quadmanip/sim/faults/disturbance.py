@@ -37,8 +37,19 @@ import numpy as np
 from quadmanip import registry
 from quadmanip.errors import QuadmanipInputError
 
-__all__ = ["FORCE_DRAG", "GIVEN", "AirFlow", "Bodies", "BodyForce", "Disturbance", "WindField",
-           "checked_force", "kernel_wind", "make_disturbance", "parameters"]
+__all__ = [
+    "FORCE_DRAG",
+    "GIVEN",
+    "AirFlow",
+    "Bodies",
+    "BodyForce",
+    "Disturbance",
+    "WindField",
+    "checked_force",
+    "kernel_wind",
+    "make_disturbance",
+    "parameters",
+]
 
 #: k̂ (N·s/m): the drag coefficient through which a force disturbance reaches the kernels.
 FORCE_DRAG = 1.0
@@ -54,8 +65,9 @@ class Bodies:
     (n, nb, 3): c_b (m) and v_b = J_v,b q̇ (m/s), world frame, computed on first use.
     """
 
-    def __init__(self, names: tuple[str, ...], drag: np.ndarray, n: int, centres: Lazy,
-                 velocities: Lazy) -> None:
+    def __init__(
+        self, names: tuple[str, ...], drag: np.ndarray, n: int, centres: Lazy, velocities: Lazy
+    ) -> None:
         self.names, self.drag, self.n = names, drag, n
         self._lazy = {"centres": centres, "velocities": velocities}
         self._known: dict[str, np.ndarray] = {}
@@ -161,7 +173,8 @@ def checked_force(disturbance: Any, t: float, bodies: Bodies) -> np.ndarray:
     except ValueError:
         raise ValueError(
             f"faults.disturbance.kind: force(t, bodies) returned shape {force.shape}; it must "
-            f"be (n, nb, 3) = {shape}, one world-frame force per body (N)") from None
+            f"be (n, nb, 3) = {shape}, one world-frame force per body (N)"
+        ) from None
 
 
 def parameters(name: str) -> dict[str, bool]:
@@ -171,8 +184,11 @@ def parameters(name: str) -> dict[str, bool]:
         signature = inspect.signature(factory)
     except (TypeError, ValueError):  # pragma: no cover - a builtin without a signature
         return {}
-    return {p.name: p.default is inspect.Parameter.empty for p in signature.parameters.values()
-            if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)}
+    return {
+        p.name: p.default is inspect.Parameter.empty
+        for p in signature.parameters.values()
+        if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
+    }
 
 
 #: What a factory may take besides its options: the faults' seed and the [faults.wind] table.
@@ -192,14 +208,16 @@ def make_disturbance(faults: Any, seed: int) -> Any:
     field = "faults.disturbance"
     factory = registry.lookup("disturbance", name, field=f"{field}.kind")
     params = parameters(name)
-    kwargs: dict[str, Any] = {key: value for key, value in (("seed", seed), ("wind", faults.wind))
-                              if key in params}
+    kwargs: dict[str, Any] = {
+        key: value for key, value in (("seed", seed), ("wind", faults.wind)) if key in params
+    }
     for key, value in cfg.options.items():
         if key in GIVEN or key not in params:
             choices = [p for p in params if p not in GIVEN]
             raise QuadmanipInputError(
                 f"{field}.options.{key}: disturbance {name!r} has no option {key!r}; "
-                + (f"its options are {', '.join(choices)}" if choices else "it takes none"))
+                + (f"its options are {', '.join(choices)}" if choices else "it takes none")
+            )
         kwargs[key] = value
     for key, required in params.items():
         if required and key not in kwargs:
@@ -214,10 +232,12 @@ def make_disturbance(faults: Any, seed: int) -> Any:
             raise
         raise QuadmanipInputError(
             f"{field}.kind: the {name!r} disturbance refused its options: "
-            f"{registry.describe_failure(exc, file)}") from None
+            f"{registry.describe_failure(exc, file)}"
+        ) from None
     if not isinstance(made, Disturbance):
         raise QuadmanipInputError(
             f"{field}.kind: the {name!r} disturbance is not a Disturbance (it needs "
             "breakpoints() and force(t, bodies)); subclass quadmanip.sim.faults.disturbance."
-            "BodyForce or WindField")
+            "BodyForce or WindField"
+        )
     return made

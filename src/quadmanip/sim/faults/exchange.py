@@ -115,8 +115,9 @@ class Drops:
     those row-major indices i·n + j, the same numbers drawn only where needed.
     """
 
-    def __init__(self, seed: int, probability: float, n: int,
-                 flat: np.ndarray | None = None) -> None:
+    def __init__(
+        self, seed: int, probability: float, n: int, flat: np.ndarray | None = None
+    ) -> None:
         self.seed, self.p, self.n = int(seed), float(probability), n
         self.flat = flat
         self._cache = LRU(self._draw)
@@ -139,8 +140,9 @@ class Drops:
         return lost
 
 
-def message_times(t: float, delay: float, rate: float, sampled: bool,
-                  drops: Drops | None, shape: tuple[int, ...]) -> np.ndarray:
+def message_times(
+    t: float, delay: float, rate: float, sampled: bool, drops: Drops | None, shape: tuple[int, ...]
+) -> np.ndarray:
     """Per link, the time s whose state of the sender the receiver holds at t.
 
     t − τ while messages arrive; after losses, the last slot received: its sample time in
@@ -163,8 +165,7 @@ def message_times(t: float, delay: float, rate: float, sampled: bool,
     return s
 
 
-def drop_changes(drops: Drops, links: np.ndarray | bool, t_end: float,
-                 rate: float) -> list[float]:
+def drop_changes(drops: Drops, links: np.ndarray | bool, t_end: float, rate: float) -> list[float]:
     """Slot starts where some link's message goes from received to lost or back."""
     out = []
     prev = drops(0) & links
@@ -176,8 +177,9 @@ def drop_changes(drops: Drops, links: np.ndarray | bool, t_end: float,
     return out
 
 
-def message_counts(drops: Drops, links: np.ndarray | bool, t_end: float,
-                   rate: float) -> dict[str, Any]:
+def message_counts(
+    drops: Drops, links: np.ndarray | bool, t_end: float, rate: float
+) -> dict[str, Any]:
     """Messages sent and lost on the links over [0, t_end] (at most 200,000 slots)."""
     slots = int(math.floor(t_end * rate + EPS)) + 1
     per_slot = int(np.broadcast_to(links, drops(0).shape).sum())
@@ -185,8 +187,12 @@ def message_counts(drops: Drops, links: np.ndarray | bool, t_end: float,
     for m in range(min(slots, 200_000)):
         total += per_slot
         dropped += int((drops(m) & links).sum())
-    return {"sent": total, "dropped": dropped,
-            "dropped_fraction": dropped / total if total else None, "rate_hz": rate}
+    return {
+        "sent": total,
+        "dropped": dropped,
+        "dropped_fraction": dropped / total if total else None,
+        "rate_hz": rate,
+    }
 
 
 @runtime_checkable
@@ -236,8 +242,9 @@ class LossyExchange:
         return message_times(t, self.delay, self.rate, self.sampled, self.drops, self.shape)
 
 
-def exchange_for(shape: tuple[int, ...], delay: float, rate: float, sampled: bool,
-                 drops: Drops | None) -> Exchange:
+def exchange_for(
+    shape: tuple[int, ...], delay: float, rate: float, sampled: bool, drops: Drops | None
+) -> Exchange:
     """The registered exchange of today's ``[faults]`` settings: "lossy" with drops,
     else "delayed" with a delay, else "ideal"."""
     if drops is not None:

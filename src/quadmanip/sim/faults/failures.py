@@ -37,8 +37,7 @@ class Timeline:
         self.log.clear()
 
     def times(self) -> set[float]:
-        return ({e.time for e in self.config.edge_loss}
-                | {f.time for f in self.config.agent_failure})
+        return {e.time for e in self.config.edge_loss} | {f.time for f in self.config.agent_failure}
 
     def advance(self, t: float, positions: np.ndarray) -> bool:
         """Apply what is due by t (positions: where agents are); True if anything did."""
@@ -50,24 +49,34 @@ class Timeline:
                     if loss.graphs in ("both", g) and (g, i, j) not in self.lost:
                         self.lost.add((g, i, j))
                         changed = True
-                        self.log.append({"time": float(t), "fault": f"edge_loss.{k}",
-                                         "what": f"{g} edge ({i}, {j}) lost"})
+                        self.log.append(
+                            {
+                                "time": float(t),
+                                "fault": f"edge_loss.{k}",
+                                "what": f"{g} edge ({i}, {j}) lost",
+                            }
+                        )
         for k, failure in enumerate(self.config.agent_failure):
             i = failure.agent
             if failure.time <= t + EPS and i not in self.failed:
                 self.failed[i] = (failure.mode, positions[i].copy(), float(t))
                 changed = True
-                self.log.append({
-                    "time": float(t), "fault": f"agent_failure.{k}",
-                    "what": f"agent {i} failed ({failure.mode}) at "
-                            f"{np.round(positions[i], 3).tolist()}",
-                })
+                self.log.append(
+                    {
+                        "time": float(t),
+                        "fault": f"agent_failure.{k}",
+                        "what": f"agent {i} failed ({failure.mode}) at "
+                        f"{np.round(positions[i], 3).tolist()}",
+                    }
+                )
         return changed
 
     def key(self) -> tuple:
         """Names the edge set in force (for caching each one's graphs)."""
-        return (tuple(sorted(self.lost)),
-                tuple(sorted((i, m) for i, (m, _, _) in self.failed.items())))
+        return (
+            tuple(sorted(self.lost)),
+            tuple(sorted((i, m) for i, (m, _, _) in self.failed.items())),
+        )
 
     def masks(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(hover, fall) (n,) bools and the hold points (n, 3) of the hovering agents."""
@@ -84,8 +93,10 @@ class Timeline:
 
     def report(self) -> dict[str, Any]:
         """The failed agents: mode, time and where they were."""
-        return {str(i): {"mode": mode, "time": tf, "position": point.tolist()}
-                for i, (mode, point, tf) in self.failed.items()}
+        return {
+            str(i): {"mode": mode, "time": tf, "position": point.tolist()}
+            for i, (mode, point, tf) in self.failed.items()
+        }
 
 
 def dead(act: Actuation, fall: np.ndarray) -> Actuation:
@@ -114,8 +125,9 @@ class FaultMonitor(Monitor):
         return super().check(t, x)
 
 
-def actuator_limits(cfg: Any, low: float | None, high: float | None,
-                    torque: float | None) -> tuple[float | None, float | None, float | None]:
+def actuator_limits(
+    cfg: Any, low: float | None, high: float | None, torque: float | None
+) -> tuple[float | None, float | None, float | None]:
     """(thrust_min, thrust_max, joint torque limit) with ``faults.actuators`` applied over
     the robot's; thrust_min above thrust_max is an input error (the loader's own check)."""
     from quadmanip.scenario.runnable import fault_thrust_limits
@@ -126,8 +138,12 @@ def actuator_limits(cfg: Any, low: float | None, high: float | None,
     return low, high, limit
 
 
-def check_edge_losses(cfg: Any, in_a: Callable[[int, int], bool],
-                      in_b: Callable[[int, int], bool], edges: Callable[[], Any]) -> None:
+def check_edge_losses(
+    cfg: Any,
+    in_a: Callable[[int, int], bool],
+    in_b: Callable[[int, int], bool],
+    edges: Callable[[], Any],
+) -> None:
     """Every lost edge must be one of the graph(s) it is lost from (an input error)."""
     for k, loss in enumerate(cfg.edge_loss):
         i, j = loss.edge

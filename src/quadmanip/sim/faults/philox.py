@@ -64,8 +64,11 @@ def _native() -> Any:
             src = Path(tmp, "philox.c")
             src.write_text(_SOURCE)
             built = Path(tmp, "philox.so")
-            result = subprocess.run([cc, "-O2", "-fPIC", "-shared", str(src), "-o", str(built)],
-                                    capture_output=True, text=True)
+            result = subprocess.run(
+                [cc, "-O2", "-fPIC", "-shared", str(src), "-o", str(built)],
+                capture_output=True,
+                text=True,
+            )
             if result.returncode != 0:
                 return None
             staged = target.with_suffix(f".{os.getpid()}.tmp")
@@ -73,8 +76,13 @@ def _native() -> Any:
             os.replace(staged, target)
     fun = ctypes.CDLL(str(target)).philox_uniform
     fun.restype = None
-    fun.argtypes = [ctypes.c_uint64, ctypes.c_uint64, ctypes.c_longlong, ctypes.c_void_p,
-                    ctypes.c_void_p]
+    fun.argtypes = [
+        ctypes.c_uint64,
+        ctypes.c_uint64,
+        ctypes.c_longlong,
+        ctypes.c_void_p,
+        ctypes.c_void_p,
+    ]
     return fun
 
 

@@ -19,9 +19,16 @@ from quadmanip.sim.faults.wind import Wind
 ForceAt = Callable[[float, np.ndarray, np.ndarray], "np.ndarray | None"]
 
 
-def fault_report(result: Any, seed: int, timeline: Timeline, drops: Drops | None,
-                 links: np.ndarray | bool, rate: float, wind: Any,
-                 external_force: ForceAt) -> dict[str, Any]:
+def fault_report(
+    result: Any,
+    seed: int,
+    timeline: Timeline,
+    drops: Drops | None,
+    links: np.ndarray | bool,
+    rate: float,
+    wind: Any,
+    external_force: ForceAt,
+) -> dict[str, Any]:
     """The seed, the events, messages sent and lost, the disturbance's forces (and the
     wind's speed at the airframes: ``wind`` is the run's disturbance, or None), the
     failed agents. The built-in wind reports under "wind", another under "disturbance"."""
@@ -47,8 +54,10 @@ def fault_report(result: Any, seed: int, timeline: Timeline, drops: Drops | None
                 "mean_drag_force": float(np.mean(forces)),
             }
         else:
-            out["disturbance"] = {"max_force": float(np.max(forces)),
-                                  "mean_force": float(np.mean(forces))}
+            out["disturbance"] = {
+                "max_force": float(np.max(forces)),
+                "mean_force": float(np.mean(forces)),
+            }
             if speeds:
                 out["disturbance"]["max_air_speed"] = float(np.max(speeds))
     failed = timeline.report()

@@ -57,8 +57,9 @@ class SensingNoise:
     enough for a stiff ODE solver (kinks would make it restart at every knot).
     """
 
-    def __init__(self, seed: int, n: int, sigma_p: float, sigma_a: float, sigma_v: float,
-                 rate: float) -> None:
+    def __init__(
+        self, seed: int, n: int, sigma_p: float, sigma_a: float, sigma_v: float, rate: float
+    ) -> None:
         self.seed, self.n, self.rate = seed, n, rate
         self.scale = np.repeat(np.array([sigma_p, sigma_a, sigma_v], dtype=float), 3)
         self._knot = LRU(self._draw)
@@ -79,8 +80,12 @@ class SensingNoise:
         k = int(math.floor(u))
         w = u - k
         w2, w3 = w * w, w * w * w
-        b = ((1.0 - w) ** 3 / 6.0, (3.0 * w3 - 6.0 * w2 + 4.0) / 6.0,
-             (-3.0 * w3 + 3.0 * w2 + 3.0 * w + 1.0) / 6.0, w3 / 6.0)
+        b = (
+            (1.0 - w) ** 3 / 6.0,
+            (3.0 * w3 - 6.0 * w2 + 4.0) / 6.0,
+            (-3.0 * w3 + 3.0 * w2 + 3.0 * w + 1.0) / 6.0,
+            w3 / 6.0,
+        )
         norm = math.sqrt(sum(c * c for c in b))
         out = b[0] * self._knot(k - 1)
         for i in range(1, 4):
@@ -100,8 +105,9 @@ class SensingNoise:
         return None
 
 
-def sense(noise: SensingNoise | None, t: float, q: np.ndarray,
-          qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def sense(
+    noise: SensingNoise | None, t: float, q: np.ndarray, qd: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """(q, q̇) as the agents' own estimates: the truth plus the sensing noise at t."""
     if noise is None:
         return q, qd

@@ -140,8 +140,9 @@ def drag_coefficients(names: list[str], drag: Any) -> np.ndarray:
     return np.array(out, dtype=float)
 
 
-def drag_force(wind: Wind, drag: np.ndarray, t: float, coms: np.ndarray, vels: np.ndarray,
-               jac: np.ndarray) -> np.ndarray:
+def drag_force(
+    wind: Wind, drag: np.ndarray, t: float, coms: np.ndarray, vels: np.ndarray, jac: np.ndarray
+) -> np.ndarray:
     """Σ_b J_v,bᵀ k_b (w(t, c_b) − v_b) per agent (n, n_dof) from the body kinematics."""
     n, nb = coms.shape[0], drag.size
     c = coms.reshape(n, nb, 3)
