@@ -18,7 +18,8 @@ from typing import Any
 import numpy as np
 import scipy.integrate as si
 
-from quadmanip.sim.setup import robot_for, robot_spec
+from quadmanip.scenario.build import robot_spec
+from quadmanip.sim.setup import robot_for
 
 
 def _rot(phi: float, theta: float, psi: float) -> np.ndarray:

@@ -58,7 +58,7 @@ TARGETS = {
 def swarm_size(n: int, duration: float) -> dict:
     """Run in a subprocess: the swarm at n agents, timing the stepping loop only."""
     from quadmanip.scenario import load_scenario
-    from quadmanip.sim import simulate
+    from quadmanip.scenario.build import simulate
 
     warnings.simplefilter("ignore")
     scenario = load_scenario("swarm", agents=n, overrides={"duration": duration})
@@ -146,7 +146,7 @@ def _final_state(result) -> np.ndarray:
 
 def example1(baseline: bool) -> dict:
     from quadmanip.scenario import load_scenario
-    from quadmanip.sim import simulate
+    from quadmanip.scenario.build import simulate
 
     warnings.simplefilter("ignore")
     scenario = load_scenario("example1")
@@ -186,7 +186,7 @@ def example1(baseline: bool) -> dict:
         "import time; t = time.perf_counter()\n"
         "import warnings; warnings.simplefilter('ignore')\n"
         "from quadmanip.scenario import load_scenario\n"
-        "from quadmanip.sim import simulate\n"
+        "from quadmanip.scenario.build import simulate\n"
         f"r = simulate(load_scenario('example1', overrides={{'solver.rtol': {chosen['rtol']}, "
         f"'solver.atol': {chosen['atol']}}}))\n"
         "print(time.perf_counter() - t)\n"
@@ -266,7 +266,7 @@ def mujoco_anchor(steps: int = 20000) -> dict:
 def kernel_costs(n: int = 1000) -> dict:
     """The compiled per-agent kernels alone (no Python per period): µs per agent."""
     from quadmanip.scenario import load_scenario
-    from quadmanip.sim.fast.build import build_fast_team
+    from quadmanip.scenario.build import build_fast_team
 
     warnings.simplefilter("ignore")
     team, x0, _, _ = build_fast_team(load_scenario("swarm", agents=n))

@@ -48,7 +48,7 @@ def _scenario(name: str, overrides: dict, agents: int | None = None):
 
 
 def _run(name: str, overrides: dict, agents: int | None = None):
-    from quadmanip.sim import simulate
+    from quadmanip.scenario.build import simulate
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the paper preset's inertia, said once is enough

@@ -138,10 +138,10 @@ def run_case(case: tuple[str, str, str, dict[str, Any]], duration: float | None)
     """One run: the table's numbers (in a worker process)."""
     import numpy as np
 
+    from quadmanip.analysis.faults import _surviving_formation
     from quadmanip.analysis.metrics import settling_time, summarize
     from quadmanip.scenario import load_scenario
-    from quadmanip.sim import simulate
-    from quadmanip.sim.faults import _surviving_formation
+    from quadmanip.scenario.build import simulate
 
     ex, fault, strength, overrides = case
     spec = EXAMPLES[ex]

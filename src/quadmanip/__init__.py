@@ -9,8 +9,8 @@ from quadmanip.io.results import load_run
 from quadmanip.model import AerialManipulator, AerialManipulatorSpec
 from quadmanip.runfolder import write_run
 from quadmanip.scenario import Scenario, load_scenario
-from quadmanip.scenario.build import controller_for, initial_state_for, plant_for
-from quadmanip.sim import Result, simulate
+from quadmanip.scenario.build import controller_for, initial_state_for, plant_for, simulate
+from quadmanip.sim import Result
 from quadmanip.sim.controller import CompiledPlant, TeamController
 from quadmanip.sim.interface import Command, ControllerMemory, Plant, TeamState
 from quadmanip.version import __version__

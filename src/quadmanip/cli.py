@@ -224,7 +224,7 @@ class _DeferSignals:
 def cmd_run(args: argparse.Namespace) -> int:
     from quadmanip.io.results import TRAJECTORIES_NAME, check_out_dir
     from quadmanip.runfolder import FIGURES_MAX_AGENTS, write_run
-    from quadmanip.sim import simulate
+    from quadmanip.scenario.build import simulate
 
     scenario = _load(args)
     out = Path(args.out) if args.out else Path("results") / scenario.name

@@ -37,7 +37,7 @@ CHROMIUM_ARGS = [
 def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     from quadmanip.runfolder import write_run
     from quadmanip.scenario import load_scenario
-    from quadmanip.sim import simulate
+    from quadmanip.scenario.build import simulate
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

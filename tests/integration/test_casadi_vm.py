@@ -15,7 +15,7 @@ import pytest
 
 from quadmanip.analysis.metrics import summarize
 from quadmanip.scenario import load_scenario
-from quadmanip.sim import simulate
+from quadmanip.scenario.build import simulate
 
 
 def _pair(name: str, overrides: dict, **kwargs):

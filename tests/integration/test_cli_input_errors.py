@@ -131,12 +131,12 @@ def test_no_traceback_from_a_real_process(tmp_path) -> None:
 @pytest.fixture
 def no_simulation(monkeypatch):
     """Fail the test if `run` starts simulating: its --out must be refused before."""
-    import quadmanip.sim
+    import quadmanip.scenario.build
 
     def refuse(*args, **kwargs):
         raise AssertionError("simulated although --out was bad")
 
-    monkeypatch.setattr(quadmanip.sim, "simulate", refuse)
+    monkeypatch.setattr(quadmanip.scenario.build, "simulate", refuse)
 
 
 def _error_lines(capsys) -> list[str]:

@@ -9,7 +9,7 @@ import re
 import casadi as ca
 import pytest
 
-import quadmanip.sim
+import quadmanip.scenario.build
 from quadmanip.cli import main
 from quadmanip.model import compiled
 from quadmanip.runfolder import FIGURES_MAX_AGENTS
@@ -105,7 +105,7 @@ def test_a_kernel_compile_is_announced_once_above_the_bar(tmp_path, capsys, monk
     """A cache miss inside the run (a new cache folder) says so once, on a line of its own;
     the same run again, all cached, says nothing."""
     cache = tmp_path / "cache"
-    real = quadmanip.sim.simulate
+    real = quadmanip.scenario.build.simulate
     x = ca.SX.sym("x")
 
     def simulate_with_a_compile(scenario, progress=None, sink=None):
@@ -115,7 +115,7 @@ def test_a_kernel_compile_is_announced_once_above_the_bar(tmp_path, capsys, monk
                 compiled.compile_function(ca.Function(name, [x], [2 * x]), robot="probe")
         return real(scenario, progress=progress, sink=sink)
 
-    monkeypatch.setattr(quadmanip.sim, "simulate", simulate_with_a_compile)
+    monkeypatch.setattr(quadmanip.scenario.build, "simulate", simulate_with_a_compile)
     line = f"quadmanip: compiling kernels for robot 'probe' (once, cached in {cache})"
     argv = [
         "run",

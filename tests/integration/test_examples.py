@@ -11,7 +11,7 @@ import pytest
 from quadmanip.analysis.metrics import summarize
 from quadmanip.cli import main
 from quadmanip.scenario import load_scenario
-from quadmanip.sim import simulate
+from quadmanip.scenario.build import simulate
 from quadmanip.sim.setup import SampledRateWarning
 
 

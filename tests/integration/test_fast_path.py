@@ -21,11 +21,11 @@ from oracle.build import build_team
 from quadmanip.control.graph import make_graph
 from quadmanip.errors import QuadmanipInputError
 from quadmanip.scenario import load_scenario
+from quadmanip.scenario.build import build_fast_team, simulate
 from quadmanip.scenario.generated import SPACING, swarm_positions
 from quadmanip.scenario.schema import GraphConfig
-from quadmanip.sim import simulate
 from quadmanip.sim.fast import team as fast_team
-from quadmanip.sim.fast.build import build_fast_team, fastest_loop_rate_fast
+from quadmanip.sim.fast.build import fastest_loop_rate_fast
 from quadmanip.sim.fast.graphs import sparse_adjacency
 
 TIGHT = {"solver.rtol": 1e-10, "solver.atol": 1e-12}

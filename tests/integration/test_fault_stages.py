@@ -25,7 +25,7 @@ import pytest
 from oracle import simulate_reference
 from quadmanip.analysis.metrics import summarize
 from quadmanip.scenario import load_scenario
-from quadmanip.sim import simulate
+from quadmanip.scenario.build import simulate
 from quadmanip.sim.faults.common import STREAM_DROP, counter_generator, philox_uniform
 from quadmanip.sim.faults.exchange import Drops
 
@@ -240,8 +240,8 @@ def test_the_jacobian_under_faults_is_the_derivative_of_the_rhs(monkeypatch) -> 
     """Stale links (a delay), a hovering agent, a sensing range's fade and sensing noise:
     the exact Jacobian equals central differences of the right-hand side, and the sparse
     (large-team) assembly equals the dense one."""
+    from quadmanip.scenario.build import build_fast_team
     from quadmanip.sim.fast import team as fast_team
-    from quadmanip.sim.fast.build import build_fast_team
 
     faults = {
         "faults.message_delay": 0.3,

@@ -27,7 +27,7 @@ from quadmanip.errors import QuadmanipInputError
 from quadmanip.io.results import load_run, load_summary
 from quadmanip.runfolder import write_run
 from quadmanip.scenario import load_scenario
-from quadmanip.sim import simulate
+from quadmanip.scenario.build import simulate
 from quadmanip.sim.faults import SensingNoise, Wind, body_kinematics
 
 BASE = "example2-smooth"
@@ -240,7 +240,8 @@ def test_wind_model_gust_shape_turbulence_variance_and_jacobians() -> None:
     u -= np.array([wind.gust(float(s)) for s in times[::10]])
     assert np.allclose(u.std(axis=0), 1.5, rtol=0.15)
     # the COM Jacobians the drag uses match finite differences of the body poses
-    from quadmanip.sim.setup import robot_for, robot_spec
+    from quadmanip.scenario.build import robot_spec
+    from quadmanip.sim.setup import robot_for
 
     robot = robot_for(robot_spec(scenario))
     rng = np.random.default_rng(0)

@@ -35,9 +35,8 @@ from quadmanip.model import compiled
 from quadmanip.model.presets import paper_spec
 from quadmanip.registry import register
 from quadmanip.scenario import load_scenario
-from quadmanip.sim import simulate
+from quadmanip.scenario.build import build_fast_team, simulate
 from quadmanip.sim.fast import symbolic
-from quadmanip.sim.fast.build import build_fast_team
 from quadmanip.sim.fast.team import sampled_library
 
 pytestmark = pytest.mark.skipif(compiled.find_compiler() is None, reason="needs a C compiler")

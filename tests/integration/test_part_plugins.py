@@ -128,7 +128,7 @@ class _Differenced:
 
 
 def _team(scenario):
-    from quadmanip.sim.fast.build import build_fast_team
+    from quadmanip.scenario.build import build_fast_team
 
     return build_fast_team(scenario)[0]
 

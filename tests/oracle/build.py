@@ -17,16 +17,13 @@ from quadmanip.control.references import JointReference, SoftStart
 from quadmanip.control.safety import reference_path_obstacle as filter_obstacle
 from quadmanip.errors import QuadmanipInputError
 from quadmanip.model.actuation import RotorLimits
+from quadmanip.scenario.build import initial_conditions, per_joint, robot_spec, team_parameters
 from quadmanip.scenario.schema import GraphConfig, Scenario
 from quadmanip.sim.setup import (
     PRESETS,
     SampledRateWarning,
-    initial_conditions,
     loop_rate,
-    per_joint,
     robot_for,
-    robot_spec,
-    team_parameters,
     warn_if_rate_too_slow,
 )
 

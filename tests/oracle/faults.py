@@ -22,17 +22,11 @@ from quadmanip.control.avoidance import pair_gradient_coefficient, sensed_pairs
 from quadmanip.control.graph import Graph
 from quadmanip.model import AerialManipulator
 from quadmanip.model.actuation import RotorLimits
+from quadmanip.scenario.build import actuator_limits, fault_seed
 from quadmanip.sim.faults.common import EPS, MAX_STALE_SLOTS
 from quadmanip.sim.faults.disturbance import Bodies, checked_force, make_disturbance
 from quadmanip.sim.faults.exchange import Drops, History, drop_changes, exchange_for
-from quadmanip.sim.faults.failures import (
-    FaultMonitor,
-    Timeline,
-    actuator_limits,
-    check_edge_losses,
-    dead,
-    fault_seed,
-)
+from quadmanip.sim.faults.failures import FaultMonitor, Timeline, check_edge_losses, dead
 from quadmanip.sim.faults.report import fault_report
 from quadmanip.sim.faults.sensing import SensingNoise, range_fade, sense
 from quadmanip.sim.faults.wind import Wind, body_kinematics, drag_coefficients, drag_force

@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 
 from oracle.build import build_team
 from quadmanip.scenario import load_scenario
-from quadmanip.sim.fast.build import build_fast_team
+from quadmanip.scenario.build import build_fast_team
 
 PRESETS = ["paper", "paper+component", "physical", "three-joint"]
 LOOPS = ["filtered", "unfiltered", "sampled"]

@@ -14,7 +14,7 @@ from quadmanip.io.results import load_run, load_summary, to_dataset
 from quadmanip.io.stream import LazySeries, TrajectoryStream
 from quadmanip.runfolder import write_run
 from quadmanip.scenario import load_scenario
-from quadmanip.sim import simulate
+from quadmanip.scenario.build import simulate
 from quadmanip.sim.fast import record
 from quadmanip.sim.result import Event, Result
 

@@ -106,7 +106,7 @@ def test_absurd_magnitudes_are_refused(good, override, field):
 
 
 def test_log_samples_bound_the_simulators_grid():
-    from quadmanip.sim.fast.simulate import log_capacity
+    from quadmanip.scenario.build import log_capacity
 
     base = Scenario.model_validate(tomllib.loads(GOOD))
     for duration, dt, rate in [

@@ -17,11 +17,18 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.ticker import MaxNLocator
 
+from quadmanip.analysis.figure_style import (
+    DPI,
+    MAX_LEGEND_AGENTS,
+    agent_handles,
+    legend_row,
+    new_figure,
+    series_colors,
+)
 from quadmanip.analysis.geometry import (
     ROTOR_RADIUS_FRACTION,
     has_component,
@@ -32,8 +39,6 @@ from quadmanip.analysis.geometry import (
     skeleton,
 )
 
-DPI = 110
-MAX_LEGEND_AGENTS = 12
 MAX_LEGEND_PAIRS = 10
 MAX_THRUST_PANELS = 16
 #: The thrust plot gets a zoomed panel per agent when the full range is more than this
@@ -99,6 +104,7 @@ __all__ = [
     "FIGURES",
     "FIGURE_NAMES",
     "LEGACY_FIGURE_NAMES",
+    "MAX_LEGEND_AGENTS",
     "PAPER_FIGURES",
     "figure_title",
     "paper_figures",
@@ -114,21 +120,6 @@ def _has_component(result: Any) -> bool:
     return has_component(result.scenario)
 
 
-def series_colors(n: int) -> list[Any]:
-    from matplotlib import colormaps
-
-    cmap = colormaps["tab10"] if n <= 10 else colormaps["turbo"]
-    if n <= 10:
-        return [cmap(i) for i in range(n)]
-    return [cmap(x) for x in np.linspace(0.05, 0.95, n)]
-
-
-def _new_figure(width: float, height: float) -> Figure:
-    fig = Figure(figsize=(width, height), dpi=DPI, layout="constrained")
-    FigureCanvasAgg(fig)
-    return fig
-
-
 def _save(fig: Figure, path: Path, tight: bool = False) -> Path:
     """Save as PNG through a temporary file in the same folder, then os.replace.
 
@@ -141,24 +132,6 @@ def _save(fig: Figure, path: Path, tight: bool = False) -> Path:
         fig.savefig(tmp, format="png", dpi=DPI, **extra)
     fig.clear()
     return path
-
-
-def _legend(fig: Figure, handles: list[Any], ncol: int) -> None:
-    """One legend for the whole figure, in its own row under the axes (outside them)."""
-    if handles:
-        fig.legend(
-            handles=handles,
-            loc="outside lower center",
-            ncol=max(1, ncol),
-            fontsize="small",
-            frameon=False,
-        )
-
-
-def _agent_handles(n: int, colors: list[Any], **style: Any) -> list[Any]:
-    if not 0 < n <= MAX_LEGEND_AGENTS:
-        return []
-    return [Line2D([], [], color=colors[i], label=f"agent {i + 1}", **style) for i in range(n)]
 
 
 def figure_title(scenario: Any, what: str, content: str) -> str:
@@ -181,7 +154,7 @@ def _fig_trajectory(result: Any, path: Path) -> Path:
     p = np.asarray(result.positions, dtype=float)
     n = p.shape[1]
     colors = series_colors(n)
-    fig = _new_figure(6.4, 6.6)
+    fig = new_figure(6.4, 6.6)
     ax = fig.add_subplot()
     for i in range(n):
         ax.plot(p[:, i, 0], p[:, i, 1], color=colors[i], lw=1.5)
@@ -192,11 +165,11 @@ def _fig_trajectory(result: Any, path: Path) -> Path:
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(True, alpha=0.3)
     fig.suptitle(_title(result, "Planar trajectory", "trajectory"))
-    handles = _agent_handles(n, colors, lw=1.5) + [
+    handles = agent_handles(n, colors, lw=1.5) + [
         Line2D([], [], ls="none", marker="s", color="k", mfc="none", label="start"),
         Line2D([], [], ls="none", marker="o", color="k", mfc="none", label="end"),
     ]
-    _legend(fig, handles, ncol=min(len(handles), 6))
+    legend_row(fig, handles, ncol=min(len(handles), 6))
     return _save(fig, path)
 
 
@@ -205,7 +178,7 @@ def _fig_distances(result: Any, path: Path) -> Path:
     n = result.n_agents
     dist = result.pair_distances()
     pairs = list(combinations(range(n), 2))
-    fig = _new_figure(7.5, 4.9)
+    fig = new_figure(7.5, 4.9)
     ax = fig.add_subplot()
     many = len(pairs) > MAX_LEGEND_PAIRS
     colors = series_colors(len(pairs)) if not many else None
@@ -234,7 +207,7 @@ def _fig_distances(result: Any, path: Path) -> Path:
     ax.grid(True, alpha=0.3)
     fig.suptitle(_title(result, "Relative distances", "distances"))
     handles, _ = ax.get_legend_handles_labels()
-    _legend(fig, handles, ncol=min(len(handles), 4))
+    legend_row(fig, handles, ncol=min(len(handles), 4))
     return _save(fig, path)
 
 
@@ -251,7 +224,7 @@ def _stacked(
     t = np.asarray(result.time, dtype=float)
     n, k = series.shape[1], series.shape[2]
     colors = series_colors(n)
-    fig = _new_figure(7.5, 1.5 + 2.0 * max(k, 1))
+    fig = new_figure(7.5, 1.5 + 2.0 * max(k, 1))
     axes = fig.subplots(max(k, 1), 1, sharex=True, squeeze=False)[:, 0]
     for c in range(k):
         ax = axes[c]
@@ -266,10 +239,10 @@ def _stacked(
     axes[-1].set_xlabel("t [s]")
     fig.suptitle(title)
     if k:
-        handles = _agent_handles(n, colors, lw=1.3)
+        handles = agent_handles(n, colors, lw=1.3)
         if dashed is not None:
             handles.append(Line2D([], [], color="k", ls="--", lw=1.0, label=dashed_label))
-        _legend(fig, handles, ncol=min(len(handles), 6))
+        legend_row(fig, handles, ncol=min(len(handles), 6))
     return _save(fig, path)
 
 
@@ -301,7 +274,7 @@ def _fig_thrusts(result: Any, path: Path, title: str) -> Path:
     nrows = math.ceil(n / ncols)
     rows = 2 * nrows if zoom else nrows
     heights = [1.0, 1.8] * nrows if zoom else [1.0] * nrows
-    fig = _new_figure(3.8 * ncols, 1.4 + (3.4 if zoom else 2.4) * nrows)
+    fig = new_figure(3.8 * ncols, 1.4 + (3.4 if zoom else 2.4) * nrows)
     grid = fig.add_gridspec(rows, ncols, height_ratios=heights)
     rotor_colors = ["tab:blue", "tab:orange", "tab:green", "tab:red"]
     full_axes: list[Any] = []
@@ -356,7 +329,7 @@ def _fig_thrusts(result: Any, path: Path, title: str) -> Path:
         )
     more = f" (first {n} of {f.shape[1]} agents)" if f.shape[1] > n else ""
     fig.suptitle(title + more)
-    _legend(fig, handles, ncol=len(handles))
+    legend_row(fig, handles, ncol=len(handles))
     return _save(fig, path)
 
 
@@ -377,7 +350,7 @@ def snapshot_3d(result: Any, k: int, path: Path, title: str, robot: Any = None) 
     d = float(robot.spec.quadrotor.arm_length)
     rings = rotor_rings(sk, ROTOR_RADIUS_FRACTION * d, m=23)
     colors = series_colors(n)
-    fig = _new_figure(7.5, 5.6)
+    fig = new_figure(7.5, 5.6)
     ax = fig.add_subplot(projection="3d")
     pts = [sk.rotors.reshape(-1, 3), rings.reshape(-1, 3), sk.links.reshape(-1, 3)]
     for i in range(n):
@@ -410,8 +383,8 @@ def snapshot_3d(result: Any, k: int, path: Path, title: str, robot: Any = None) 
     ax.set_ylabel("y [m]", labelpad=10)
     ax.set_zlabel("z [m]", labelpad=8)
     fig.suptitle(title)
-    handles = _agent_handles(n, colors, lw=4.0)
-    _legend(fig, handles, ncol=min(len(handles), 6))
+    handles = agent_handles(n, colors, lw=4.0)
+    legend_row(fig, handles, ncol=min(len(handles), 6))
     return _save(fig, path, tight=True)
 
 

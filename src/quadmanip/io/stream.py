@@ -158,7 +158,7 @@ class TrajectoryStream:
 def stream_for(scenario: Any, out_dir: str | os.PathLike[str]) -> TrajectoryStream | None:
     """A stream into ``out_dir`` when the scenario's ``output.stream`` asks for one
     (True, or "auto" and the log would exceed 256 MB in memory), else None."""
-    from quadmanip.sim.fast.simulate import wants_stream
+    from quadmanip.scenario.build import wants_stream
 
     return TrajectoryStream(out_dir) if wants_stream(scenario) else None
 

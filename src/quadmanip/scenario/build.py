@@ -1,25 +1,276 @@
-"""From a Scenario to the public loop's parts: the team's controller, the plant, the start.
+"""From a Scenario to the simulator's plain parts: the one place that reads a Scenario.
 
+:func:`run_spec` translates a validated Scenario into a :class:`~quadmanip.sim.spec.RunSpec`
+(robot spec, gains, graphs, offsets, references, limits, the fault stages' settings, the
+solver and the log's rate) and :func:`simulate` runs it (``quadmanip.simulate``).
 :func:`controller_for` builds the :class:`~quadmanip.sim.controller.TeamController` that
-``simulate()`` runs for a sampled scenario (its robot, graphs, gains, references, limits
-and control law), :func:`plant_for` the built-in compiled plant with the scenario's
-sub-step, and :func:`initial_state_for` the agents' start as a
-:class:`~quadmanip.sim.interface.TeamState`. The simulator's parts take plain values;
-reading the Scenario is this module's job.
+``simulate()`` runs for a sampled scenario, :func:`plant_for` the built-in compiled plant
+with the scenario's sub-step, and :func:`initial_state_for` the agents' start as a
+:class:`~quadmanip.sim.interface.TeamState`. The simulator's parts take plain values.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import warnings
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
 
 from quadmanip.backends import fast_path_obstacle, resolve_backend
-from quadmanip.errors import QuadmanipInputError
+from quadmanip.control.data import Gains
+from quadmanip.control.references import JointReference, SoftStart
+from quadmanip.control.safety import make_filter
+from quadmanip.errors import PhysicalConsistencyWarning, QuadmanipInputError
+from quadmanip.model import AerialManipulatorSpec, presets
+from quadmanip.registry import load_plugin
+from quadmanip.scenario.runnable import fault_thrust_limits
 from quadmanip.scenario.schema import Scenario
 from quadmanip.sim.controller import CompiledPlant, TeamController
+from quadmanip.sim.fast.graphs import sparse_adjacency
+from quadmanip.sim.faults.failures import check_edge_losses
 from quadmanip.sim.interface import TeamState
-from quadmanip.sim.setup import initial_conditions, robot_spec
+from quadmanip.sim.result import Result
+from quadmanip.sim.setup import PRESETS
+from quadmanip.sim.spec import FaultSettings, RunSpec, SolverSettings
+from quadmanip.sim.stepping import Progress
 
-__all__ = ["controller_for", "initial_state_for", "plant_for"]
+__all__ = [
+    "actuator_limits",
+    "build_fast_team",
+    "controller_for",
+    "fault_seed",
+    "initial_conditions",
+    "initial_state_for",
+    "per_joint",
+    "plant_for",
+    "robot_spec",
+    "run_spec",
+    "simulate",
+    "team_parameters",
+    "wants_stream",
+]
+
+
+def robot_spec(scenario: Any) -> AerialManipulatorSpec:
+    """The spec every agent flies, with the scenario's rotor limits applied."""
+    cfg = scenario.robot
+    with warnings.catch_warnings():  # the scenario's validation has warned already
+        warnings.simplefilter("ignore", PhysicalConsistencyWarning)
+        if cfg.preset == "paper":
+            spec = presets.paper_spec(component=cfg.component, strict=cfg.strict)
+        else:
+            spec = PRESETS[cfg.preset](component=cfg.component)
+        quad = spec.quadrotor
+        if cfg.thrust_min is not None or cfg.thrust_max is not None:
+            quad = dataclasses.replace(
+                quad,
+                thrust_min=cfg.thrust_min if cfg.thrust_min is not None else quad.thrust_min,
+                thrust_max=cfg.thrust_max if cfg.thrust_max is not None else quad.thrust_max,
+            )
+            spec = dataclasses.replace(spec, quadrotor=quad)
+    return spec
+
+
+def initial_conditions(scenario: Any, n_joints: int) -> tuple[np.ndarray, np.ndarray]:
+    """(q0, q̇0), each (n, 6 + p)."""
+    q0, qd0 = [], []
+    for agent in scenario.agents:
+        joints = agent.joints if agent.joints is not None else [0.0] * n_joints
+        q0.append([*agent.position, *agent.euler, *joints])
+        qd0.append([*agent.velocity, 0.0, 0.0, 0.0, *([0.0] * n_joints)])
+    return np.array(q0, dtype=float), np.array(qd0, dtype=float)
+
+
+def per_joint(values: list[float], n_joints: int, default: float) -> np.ndarray:
+    if len(values) == n_joints:
+        return np.array(values, dtype=float)
+    return np.full(n_joints, default)
+
+
+def team_parameters(scenario: Any, n_joints: int) -> tuple[np.ndarray, np.ndarray, Gains]:
+    """Offsets δ (n, 3), final joint targets α_d (n, p) and the gains, as arrays."""
+    p = n_joints
+    offsets = np.array([a.offset for a in scenario.agents], dtype=float)
+    targets = np.array(
+        [a.joint_target if a.joint_target is not None else [0.0] * p for a in scenario.agents],
+        dtype=float,
+    ).reshape(len(scenario.agents), p)
+    g = scenario.gains
+    gains = Gains(
+        k_p=np.array(g.k_p),
+        k_phi=np.array(g.k_phi),
+        lambda_phi=np.array(g.lambda_phi),
+        k_alpha1=per_joint(g.k_alpha1, p, 5.0),
+        k_alpha2=per_joint(g.k_alpha2, p, 2.0),
+        lambda_alpha=per_joint(g.lambda_alpha, p, 10.0),
+    )
+    return offsets, targets, gains
+
+
+def fault_seed(cfg: Any, scenario: Any) -> int:
+    """The fault stages' seed: ``faults.seed``, by default the scenario's."""
+    return int(cfg.seed if cfg.seed is not None else scenario.seed)
+
+
+def actuator_limits(
+    cfg: Any, low: float | None, high: float | None, torque: float | None
+) -> tuple[float | None, float | None, float | None]:
+    """(thrust_min, thrust_max, joint torque limit) with ``faults.actuators`` applied over
+    the robot's; thrust_min above thrust_max is an input error (the loader's own check)."""
+    act = cfg.actuators
+    low, high = fault_thrust_limits(act, low, high)
+    limit = act.joint_torque_limit if act.joint_torque_limit is not None else torque
+    return low, high, limit
+
+
+def _edges(adjacency: sp.csr_matrix) -> list[tuple[int, int]]:
+    """The undirected edges (i < j) of a sparse adjacency, as Graph.edges lists them."""
+    coo = sp.triu(adjacency, k=1).tocoo()
+    return sorted(zip(coo.row.tolist(), coo.col.tolist(), strict=True))
+
+
+def run_spec(scenario: Scenario) -> RunSpec:
+    """The run's plain parts (:class:`~quadmanip.sim.spec.RunSpec`) from ``scenario``.
+
+    Refused (:class:`~quadmanip.errors.QuadmanipInputError`): an edge loss that is no edge
+    of its graph, actuator limits with thrust_min above thrust_max.
+    """
+    spec = robot_spec(scenario)
+    p = spec.n_joints
+    q0, qd0 = initial_conditions(scenario, p)
+    positions = q0[:, 0:3]
+    adj_a = sparse_adjacency(scenario.graph, positions)
+    adj_b = sparse_adjacency(scenario.velocity_graph_or_default, positions)
+    offsets, targets, gains = team_parameters(scenario, p)
+    av, ctl, jr, faults, solver = (
+        scenario.avoidance,
+        scenario.control,
+        scenario.joint_reference,
+        scenario.faults,
+        scenario.solver,
+    )
+    thrust_limits = (spec.quadrotor.thrust_min, spec.quadrotor.thrust_max)
+    torque_limit = scenario.robot.joint_torque_limit
+    fault_settings = None
+    if faults.any_active:
+        check_edge_losses(
+            faults,
+            lambda i, j: bool(adj_a[i, j] > 0.0),
+            lambda i, j: bool(adj_b[i, j] > 0.0),
+            lambda: _edges(adj_a),
+        )
+        if faults.actuators.active:
+            *limits, torque_limit = actuator_limits(faults, *thrust_limits, torque_limit)
+            thrust_limits = (limits[0], limits[1])
+        kernel = "nominal"
+        if faults.noise_active:
+            kernel = "faulty-sensed"
+        elif faults.disturbance_active or any(f.mode == "fall" for f in faults.agent_failure):
+            kernel = "faulty"
+        fault_settings = FaultSettings(faults, fault_seed(faults, scenario), kernel)
+    return RunSpec(
+        spec=spec,
+        q0=q0,
+        qd0=qd0,
+        adjacency_a=adj_a,
+        adjacency_b=adj_b,
+        offsets=offsets,
+        gains=gains,
+        joint_reference=JointReference(
+            initial=q0[:, 6:].copy(),
+            target=targets,
+            switch_time=jr.switch_time,
+            shape=jr.shape,
+            ramp_duration=jr.ramp_duration,
+        ),
+        soft_start=SoftStart(ctl.consensus_soft_start),
+        thrust_limits=thrust_limits,
+        torque_limit=torque_limit,
+        # the safety filter by name (control.safety): the potential by default
+        safety_filter=(
+            make_filter(av.kind, av.detection_radius, av.safe_distance, av.options)
+            if av.enabled
+            else None
+        ),
+        detection_radius=av.detection_radius,
+        safe_distance=av.safe_distance,
+        rate=ctl.rate,
+        filtered_rate=ctl.desired_rate == "filtered",
+        tau=ctl.filter_time_constant,
+        attitude_feedforward=ctl.attitude_feedforward,
+        law=ctl.law,
+        duration=scenario.duration,
+        sample_dt=scenario.output.sample_dt,
+        solver=SolverSettings(
+            method=solver.method,
+            rtol=solver.rtol,
+            atol=solver.atol,
+            max_step=solver.max_step,
+            dt=solver.dt,
+            backend=solver.backend,
+        ),
+        faults=fault_settings,
+        source=scenario,
+    )
+
+
+def build_fast_team(scenario: Scenario) -> tuple[Any, np.ndarray, np.ndarray, sp.csr_matrix]:
+    """:func:`quadmanip.sim.fast.build.build_fast_team` of the scenario's parts: the
+    FastTeam, its initial state, the offsets δ and the graph A (sparse)."""
+    from quadmanip.sim.fast.build import build_fast_team as build
+
+    return build(run_spec(scenario))
+
+
+def simulate(scenario: Scenario, progress: Progress | None = None, sink: Any = None) -> Result:
+    """Run ``scenario`` in closed loop and return its log; events stop it cleanly.
+
+    ``progress`` is called with the simulated time after each step (for a progress bar).
+    ``solver.backend`` picks how the kernels run (:mod:`quadmanip.backends`): "compiled"
+    (C, :mod:`quadmanip.sim.fast.native`), "casadi-vm" (CasADi's virtual machine,
+    :mod:`quadmanip.sim.fast.vm`) or "auto" (compiled where a C compiler is found); the
+    loops are the same (:mod:`quadmanip.sim.fast.run`). ``sink`` (a
+    :class:`quadmanip.io.stream.TrajectoryStream`) receives the logged samples chunk by
+    chunk, so a long run's memory stays bounded.
+    """
+    from quadmanip.sim.simulate import simulate_run
+
+    for path in scenario.plugins:  # a scenario loaded elsewhere (a pickle): its parts' files
+        load_plugin(path)
+    backend = scenario.solver.backend
+    reason = fast_path_obstacle(scenario.control.law, backend)
+    if reason is not None:  # the words of the loader's check (scenario.runnable)
+        if not reason.startswith(f"'{backend}'"):
+            reason = f"'{backend}' cannot run this scenario: {reason}"
+        raise QuadmanipInputError(f"solver.backend: {reason}")
+    return simulate_run(run_spec(scenario), progress, sink=sink)
+
+
+def log_capacity(scenario: Any) -> int:
+    """How many samples the run logs (its logging grid), before any early stop."""
+    from quadmanip.sim.fast.simulate import log_capacity as capacity
+
+    return capacity(scenario.duration, scenario.control.rate, scenario.output.sample_dt)
+
+
+def wants_stream(scenario: Any) -> bool:
+    """output.stream: True, False, or "auto" (when the log would exceed 256 MB)."""
+    from quadmanip.sim.fast.simulate import AUTO_STREAM_BYTES, estimated_log_bytes
+
+    stream = scenario.output.stream
+    if stream == "auto":
+        nbytes = estimated_log_bytes(
+            scenario.n_agents,
+            scenario.duration,
+            scenario.control.rate,
+            scenario.output.sample_dt,
+            scenario.control.law,
+        )
+        return nbytes > AUTO_STREAM_BYTES
+    return bool(stream)
 
 
 def _sampled(scenario: Scenario, rate: float | None) -> Scenario:
@@ -49,7 +300,7 @@ def controller_for(scenario: Scenario, rate: float | None = None) -> TeamControl
     Warns as ``simulate()`` does (``SampledRateWarning``) when the rate is too slow for
     the gains.
     """
-    from quadmanip.sim.fast.build import build_fast_team, check_control_rate_fast
+    from quadmanip.sim.fast.build import check_control_rate_fast
     from quadmanip.sim.fast.native import NativeUnavailable
 
     scenario = _sampled(scenario, rate)

@@ -1,8 +1,9 @@
 """What a run would refuse, decided from the scenario once, for ``check`` and ``run`` alike.
 
-The simulator asks the same questions (:mod:`quadmanip.sim.fast`,
-:mod:`quadmanip.sim.faults`), so a scenario that passes ``quadmanip check`` is never
-refused by ``quadmanip run`` for its own content, and each condition is written once.
+The run asks the same questions (:func:`quadmanip.scenario.build.simulate`, and
+:func:`quadmanip.scenario.build.run_spec` for the actuator limits), so a scenario that
+passes ``quadmanip check`` is never refused by ``quadmanip run`` for its own content, and
+each condition is written once.
 What the fast path supports is :mod:`quadmanip.backends`'s to say, below both the
 scenario and the simulator.
 """

@@ -2,7 +2,7 @@
 
 * :mod:`~quadmanip.sweep.spec`: the sweep file → :class:`SweepSpec` and its runs
   (:mod:`~quadmanip.sweep.axes` the axes and the grid, :mod:`~quadmanip.sweep.values` the
-  checks of every value, nesting and size);
+  checks of every value, nesting and size, :mod:`~quadmanip.sweep.base` the base scenario);
 * :mod:`~quadmanip.sweep.execute`: :func:`run_sweep` on a LocalCluster or a cluster,
   resumable from ``DIR/runs/<run_id>.json``, table ``DIR/runs.parquet``
   (:mod:`~quadmanip.sweep.worker` one run, :mod:`~quadmanip.sweep.table` rows and table,

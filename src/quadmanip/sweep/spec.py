@@ -38,11 +38,9 @@ the runs it already has. ``max_steps`` is part of the id (it decides results); t
 
 from __future__ import annotations
 
-import difflib
 import hashlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -51,6 +49,7 @@ import numpy as np
 from quadmanip.errors import QuadmanipInputError, one_line
 from quadmanip.scenario.limits import check_file_size
 from quadmanip.sweep.axes import Axis, check_size, flatten_axes, grid, parse_axis
+from quadmanip.sweep.base import base_plugins, check_paths, resolve_base
 from quadmanip.sweep.values import (
     canonical_json,
     check_control_characters,
@@ -213,82 +212,6 @@ def run_seed(sweep_seed: int, index: int) -> int:
     return int(child.generate_state(1, dtype=np.uint32)[0])
 
 
-# ----------------------------------------------------------------- base scenario
-def _builtin_names() -> list[str]:
-    from quadmanip.scenario import list_builtin
-
-    return [name for name, _ in list_builtin()]
-
-
-def _resolve_base(label: str, base: Any, where_dir: Path | None) -> tuple[str, str, str]:
-    """(kind, ref, text) of the base scenario."""
-    if not isinstance(base, str) or not base.strip():
-        raise spec_error(
-            label, "base", f"must be a built-in scenario name or a path, got {show_value(base)}"
-        )
-    names = _builtin_names()
-    candidate = Path(base)
-    if where_dir is not None and not candidate.is_absolute():
-        candidate = where_dir / candidate
-    try:
-        is_file = candidate.is_file()
-    except (OSError, ValueError):  # a name too long for a path, a NUL in it
-        is_file = False
-    if is_file:
-        check_file_size(f"{label}: base", candidate)
-        try:
-            return "file", str(candidate.resolve()), candidate.read_text("utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            raise spec_error(label, "base", f"{candidate}: cannot be read ({exc})") from None
-    if base in names:
-        text = resources.files("quadmanip.scenario").joinpath("builtin", f"{base}.toml")
-        return "builtin", base, text.read_text("utf-8")
-    close = difflib.get_close_matches(base, names, n=1)
-    hint = (
-        f"did you mean '{close[0]}'?"
-        if close
-        else (f"use one of {', '.join(names)} or a .toml path relative to the sweep file")
-    )
-    raise spec_error(
-        label, "base", f"{show_value(base)} is neither a built-in scenario nor a file; {hint}"
-    )
-
-
-def _base_plugins(
-    label: str, base_kind: str, base_ref: str, raw_base: Mapping[str, Any]
-) -> tuple[tuple[str, str], ...]:
-    """(absolute path, text) of each file in the base scenario's ``plugins``."""
-    listed = raw_base.get("plugins", [])
-    if base_kind != "file" or not isinstance(listed, list):
-        return ()  # the loader refuses these in every run, with its own message
-    out = []
-    for i, entry in enumerate(listed):
-        if not isinstance(entry, str):
-            continue
-        path = (Path(base_ref).parent / Path(entry).expanduser()).resolve()
-        try:
-            out.append((str(path), path.read_text("utf-8")))
-        except (OSError, UnicodeDecodeError) as exc:
-            raise spec_error(
-                label,
-                "base",
-                f"plugins.{i}: {one_line(str(path))} cannot be "
-                f"read ({getattr(exc, 'strerror', None) or exc}); give the path "
-                "of a .py file relative to the scenario file",
-            ) from None
-    return tuple(out)
-
-
-def _check_paths(label: str, where: str, raw_base: dict, values: Mapping[str, Any]) -> None:
-    """Unknown dotted paths fail now, not in every run (values are checked per run)."""
-    from quadmanip.scenario import apply_overrides
-
-    try:
-        apply_overrides(raw_base, values)
-    except QuadmanipInputError as exc:
-        raise spec_error(label, where, str(exc)) from None
-
-
 # ----------------------------------------------------------------- sections
 def _check_sections(label: str, raw: Mapping[str, Any]) -> None:
     unknown = set(raw) - _TOP_KEYS
@@ -317,7 +240,7 @@ def _overrides(label: str, raw: Mapping[str, Any], raw_base: dict) -> dict[str, 
     for path, value in overrides.items():
         check_control_characters(label, f'overrides."{path}"', path)
         check_finite(label, f'overrides."{path}"', value)
-    _check_paths(label, "overrides", raw_base, overrides)
+    check_paths(label, "overrides", raw_base, overrides)
     return overrides
 
 
@@ -404,7 +327,7 @@ def _axes(
                     f"'{p}' is also in [overrides]; remove it from one of them",
                 )
             seen[p] = axis.path
-        _check_paths(
+        check_paths(
             label,
             f'axes."{axis.path}"',
             raw_base,
@@ -442,7 +365,7 @@ def parse_sweep(
             'is required: a built-in scenario (e.g. base = "example1") '
             "or a scenario file relative to the sweep file",
         )
-    base_kind, base_ref, base_text = _resolve_base(label, raw["base"], directory)
+    base_kind, base_ref, base_text = resolve_base(label, raw["base"], directory)
     raw_base = load_toml(label, base_text, f"base ({raw['base']})")
     overrides = _overrides(label, raw, raw_base)
     reps = raw.get("repetitions", {})
@@ -455,7 +378,7 @@ def parse_sweep(
         raise spec_error(
             label, "output.trajectories", f"must be true or false, got {show_value(trajectories)}"
         )
-    plugins = _base_plugins(label, base_kind, base_ref, raw_base)
+    plugins = base_plugins(label, base_kind, base_ref, raw_base)
     decides = "\0".join([base_text, *(text for _, text in plugins)])  # plugins decide too
     runs = _runs(
         label,

@@ -163,7 +163,7 @@ def run_one(task: RunTask) -> dict[str, Any]:
             warnings.simplefilter("always")  # the same warnings in every row, whatever ran before
             warnings.showwarning = keep
             from quadmanip.analysis.metrics import summarize
-            from quadmanip.sim import simulate
+            from quadmanip.scenario.build import simulate
 
             scenario = _load(task)
             result = simulate(scenario, progress=progress)

@@ -1,6 +1,6 @@
 """Faults as stages of the compiled fast path (the same semantics as the reference path).
 
-:class:`FastFaults` is built from a scenario's ``[faults]`` table and hung on a
+:class:`FastFaults` is built from a run's :class:`~quadmanip.sim.spec.FaultSettings` and hung on a
 :class:`~quadmanip.sim.fast.team.FastTeam`; the loops of :mod:`quadmanip.sim.fast.run`
 call its hooks (``start``, ``advance``, ``observe``) as the reference integrators call
 :class:`quadmanip.sim.faults.FaultModel`'s. Each fault is one stage of one evaluation:
@@ -38,12 +38,13 @@ from quadmanip.sim.fast.vm import load_library
 from quadmanip.sim.faults.common import EPS, MAX_STALE_SLOTS
 from quadmanip.sim.faults.disturbance import AirFlow, Bodies, kernel_wind, make_disturbance
 from quadmanip.sim.faults.exchange import Drops, History, drop_changes, exchange_for
-from quadmanip.sim.faults.failures import FaultMonitor, Timeline, dead, fault_seed
+from quadmanip.sim.faults.failures import FaultMonitor, Timeline, dead
 from quadmanip.sim.faults.report import fault_report
 from quadmanip.sim.faults.sensing import SensingNoise, sense_state
 from quadmanip.sim.faults.wind import body_names, drag_coefficients
 from quadmanip.sim.monitor import Monitor
 from quadmanip.sim.signals import Actuation
+from quadmanip.sim.spec import FaultSettings
 
 
 @lru_cache(maxsize=8)
@@ -99,14 +100,16 @@ def _remove(
 class FastFaults:
     """A run's fault stages on the fast path (see the module doc)."""
 
-    def __init__(self, scenario: Any, team: Any) -> None:
-        cfg = scenario.faults
+    def __init__(
+        self, settings: FaultSettings, team: Any, rate: float | None, detection_radius: float
+    ) -> None:
+        cfg = settings.config
         self.config, self.team = cfg, team
-        self.seed = fault_seed(cfg, scenario)
+        self.seed = settings.seed
         n = self.n = team.n
         self.n_dof = team.n_dof
-        self.sampled = scenario.control.rate is not None
-        self.rate = float(scenario.control.rate) if self.sampled else float(cfg.message_rate)
+        self.sampled = rate is not None
+        self.rate = float(rate) if rate is not None else float(cfg.message_rate)
         self.delay = float(cfg.message_delay)
         self.messages_active = bool(cfg.messages_active)
         self.timeline = Timeline(cfg)
@@ -119,11 +122,7 @@ class FastFaults:
             else None
         )
         # the safety filter's radius (R for the potential): a shorter range fades it in
-        big_r = (
-            team.avoidance[0]
-            if team.avoidance is not None
-            else float(scenario.avoidance.detection_radius)
-        )
+        big_r = team.avoidance[0] if team.avoidance is not None else float(detection_radius)
         team.reach = s.range if s.range is not None and s.range < big_r else None
         # the disturbance (the built-in wind or a registered one; sim.faults.disturbance)
         self.wind = make_disturbance(cfg, self.seed)

@@ -10,12 +10,12 @@ from typing import Any
 import numpy as np
 
 from quadmanip.control.laws import make_law
-from quadmanip.scenario.schema import Scenario
 from quadmanip.sim.fast.build import build_fast_team, check_control_rate_fast
 from quadmanip.sim.fast.record import PairStats, Recorder, sample_bytes
 from quadmanip.sim.fast.run import run_continuous_fast, run_sampled_fast, sampled_log_count
 from quadmanip.sim.monitor import Monitor
 from quadmanip.sim.result import Result
+from quadmanip.sim.spec import RunSpec
 from quadmanip.sim.stepping import Progress, sample_times
 
 #: Up to this many agents the Result carries the dense adjacency (as the reference path);
@@ -25,42 +25,41 @@ DENSE_ADJACENCY_MAX = 2000
 AUTO_STREAM_BYTES = 256 * 2**20
 
 
-def log_capacity(scenario: Scenario) -> int:
+def log_capacity(duration: float, rate: float | None, sample_dt: float) -> int:
     """How many samples the run logs (its logging grid), before any early stop."""
-    ctl, out = scenario.control, scenario.output
-    if ctl.rate is None:
-        return len(sample_times(scenario.duration, out.sample_dt)) + 1
-    return sampled_log_count(scenario.duration, ctl.rate, out.sample_dt)
+    if rate is None:
+        return len(sample_times(duration, sample_dt)) + 1
+    return sampled_log_count(duration, rate, sample_dt)
 
 
-def estimated_log_bytes(scenario: Scenario, n_dof: int = 8, n_joints: int = 2) -> int:
+def estimated_log_bytes(
+    n_agents: int,
+    duration: float,
+    rate: float | None,
+    sample_dt: float,
+    law: str,
+    n_dof: int = 8,
+    n_joints: int = 2,
+) -> int:
     """What the logged samples would take in memory (for output.stream = "auto")."""
     width = 2 * n_dof
-    if scenario.control.rate is None:  # the φ_d filter and the law's memory are logged too
-        width += 3 + make_law(scenario.control.law).memory_size(n_dof)
-    return log_capacity(scenario) * sample_bytes(scenario.n_agents, width, n_joints)
+    if rate is None:  # the φ_d filter and the law's memory are logged too
+        width += 3 + make_law(law).memory_size(n_dof)
+    return log_capacity(duration, rate, sample_dt) * sample_bytes(n_agents, width, n_joints)
 
 
-def wants_stream(scenario: Scenario) -> bool:
-    """output.stream: True, False, or "auto" (when the log would exceed 256 MB)."""
-    stream = scenario.output.stream
-    if stream == "auto":
-        return estimated_log_bytes(scenario) > AUTO_STREAM_BYTES
-    return bool(stream)
-
-
-def simulate_fast(scenario: Scenario, progress: Progress | None = None, sink: Any = None) -> Result:
-    """As :func:`quadmanip.sim.simulate.simulate`, on compiled kernels (the same Result).
+def simulate_fast(run: RunSpec, progress: Progress | None = None, sink: Any = None) -> Result:
+    """As :func:`quadmanip.sim.simulate.simulate_run`, on compiled kernels (the same Result).
 
     ``sink`` (e.g. :class:`quadmanip.io.stream.TrajectoryStream`) receives the logged
     samples chunk by chunk; the Result's series are then read back lazily from it.
     """
     start = time.perf_counter()
-    team, x0, offsets, adjacency = build_fast_team(scenario)
-    monitor = Monitor(scenario.avoidance.safe_distance, team.n_dof)
+    team, x0, offsets, adjacency = build_fast_team(run)
+    monitor = Monitor(run.safe_distance, team.n_dof)
     if team.faults is not None:
         monitor = team.faults.monitor(monitor)  # a fallen agent may tumble: no flip check
-    ctl, solver, out = scenario.control, scenario.solver, scenario.output
+    solver = run.solver
     build_time = time.perf_counter() - start
     n = team.n
     position_adjacency = adjacency.toarray() if n <= DENSE_ADJACENCY_MAX else adjacency
@@ -78,11 +77,11 @@ def simulate_fast(scenario: Scenario, progress: Progress | None = None, sink: An
         wall_time=0.0,
         steps=0,
         rhs_evaluations=0,
-        scenario=scenario,
+        scenario=run.source,
         offsets=offsets,
         position_adjacency=position_adjacency,
-        detection_radius=scenario.avoidance.detection_radius,
-        safe_distance=scenario.avoidance.safe_distance,
+        detection_radius=run.detection_radius,
+        safe_distance=run.safe_distance,
     )
 
     def chunk_result(series: dict[str, np.ndarray], stats: PairStats) -> Result:
@@ -103,21 +102,21 @@ def simulate_fast(scenario: Scenario, progress: Progress | None = None, sink: An
         )
 
     rec = Recorder(
-        log_capacity(scenario),
+        log_capacity(run.duration, run.rate, run.sample_dt),
         n,
         team.width,
         team.n_dof,
         team.p,
-        scenario.avoidance.safe_distance,
+        run.safe_distance,
         sink=sink,
         chunk_result=chunk_result,
     )
-    if ctl.rate is None:
+    if run.rate is None:
         run_continuous_fast(
             team,
             x0,
-            scenario.duration,
-            out.sample_dt,
+            run.duration,
+            run.sample_dt,
             monitor,
             rec,
             method=solver.method,
@@ -128,17 +127,17 @@ def simulate_fast(scenario: Scenario, progress: Progress | None = None, sink: An
             progress=progress,
         )
     else:
-        check_control_rate_fast(team, ctl.rate)
+        check_control_rate_fast(team, run.rate)
         run_sampled_fast(
             team,
             x0,
-            scenario.duration,
-            ctl.rate,
-            out.sample_dt,
+            run.duration,
+            run.rate,
+            run.sample_dt,
             monitor,
             rec,
             plant_dt=solver.dt,
-            use_desired_rate=ctl.desired_rate == "filtered",
+            use_desired_rate=run.filtered_rate,
             progress=progress,
         )
     series = rec.series()

@@ -4,7 +4,8 @@ Everything one agent computes from its own state and the messages it receives is
 here, symbolically, for one agent: the model terms M, C, G (:func:`lean_terms`) → the
 control law chosen by name (:mod:`quadmanip.control.laws`, written once in CasADi; the
 paper's simplified law (76)-(78) by default) → the allocation (70) with the rotor and
-joint limits → the plant, generalised force (34) and q̈ = M⁻¹(u − C q̇ − G) (22). The
+joint limits → the plant, generalised force (34) and q̈ = M⁻¹(u − C q̇ − G) (22) (its
+pieces, and the wind kernels, in :mod:`.plant`). The
 cross-agent sums (the Laplacian consensus terms, the avoidance gradient and the K²_α arm
 coupling) come in as one input vector ``w`` per agent and are computed outside, sparsely,
 for the whole team (:mod:`.team`).
@@ -40,15 +41,19 @@ from quadmanip.control.laws import (
     LawOutput,
     make_law,
 )
-from quadmanip.model.actuation import mixer_matrix
 from quadmanip.model.lean import LeanTerms, lean_terms
 from quadmanip.model.spec import AerialManipulatorSpec
-from quadmanip.model.symbolic import (
-    sx_euler_rate_matrix,
-    sx_rotation_body,
-    symbolic_bodies,
-)
+from quadmanip.model.symbolic import sx_euler_rate_matrix, sx_rotation_body
 from quadmanip.registry import PluginError
+from quadmanip.sim.fast.plant import (
+    applied_force,
+    cholesky_solve,
+    drag_generalized_force,
+    fault_input_size,
+    mixer,
+    plant_acceleration,
+    wind_functions,
+)
 
 __all__ = [
     "PARAMETERS",
@@ -116,40 +121,6 @@ def _split_parameters(par: ca.SX, p: int, law: Law | None = None) -> dict[str, c
     return out
 
 
-def _mixer(spec: AerialManipulatorSpec) -> np.ndarray:
-    """Ω of eq. (35), as AerialManipulator.mixer (its pseudo-inverse by np.linalg.pinv too)."""
-    return mixer_matrix(spec.quadrotor.arm_length, spec.quadrotor.drag_factor)
-
-
-def _cholesky_solve(m: ca.SX, b: ca.SX) -> ca.SX:
-    """x = M⁻¹ b for a symmetric positive definite M, by an unrolled Cholesky factorisation."""
-    n = m.shape[0]
-    low = [[ca.SX(0) for _ in range(n)] for _ in range(n)]
-    for j in range(n):
-        acc = m[j, j]
-        for k in range(j):
-            acc = acc - low[j][k] * low[j][k]
-        low[j][j] = ca.sqrt(acc)
-        for i in range(j + 1, n):
-            acc = m[i, j]
-            for k in range(j):
-                acc = acc - low[i][k] * low[j][k]
-            low[i][j] = acc / low[j][j]
-    y = [ca.SX(0) for _ in range(n)]
-    for i in range(n):
-        acc = b[i]
-        for k in range(i):
-            acc = acc - low[i][k] * y[k]
-        y[i] = acc / low[i][i]
-    x = [ca.SX(0) for _ in range(n)]
-    for i in reversed(range(n)):
-        acc = y[i]
-        for k in range(i + 1, n):
-            acc = acc - low[k][i] * x[k]
-        x[i] = acc / low[i][i]
-    return ca.vertcat(*x)
-
-
 @dataclass
 class ClosedLoopSymbols:
     """Symbols and expressions of one agent's closed loop."""
@@ -172,40 +143,6 @@ class ClosedLoopSymbols:
     memory_out: ca.SX = field(default_factory=lambda: ca.SX(0, 1))  # ṁ, or the next m
     memory_start: ca.SX = field(default_factory=lambda: ca.SX(0, 1))  # m at the start
     gains: Mapping[str, ca.SX] | None = None  # par by name
-
-
-def plant_acceleration(
-    spec: AerialManipulatorSpec, q: ca.SX, qd: ca.SX, thrust: ca.SX, torque: ca.SX
-) -> ca.SX:
-    """q̈ of eq. (22) under the rotor thrusts and joint torques actually applied."""
-    terms = lean_terms(spec, q, qd)
-    return _cholesky_solve(terms.mass, _applied_force(spec, q, thrust, torque) - terms.bias)
-
-
-def _applied_force(spec: AerialManipulatorSpec, q: ca.SX, thrust: ca.SX, torque: ca.SX) -> ca.SX:
-    """u of eq. (34) from rotor thrusts and joint torques (actuation.generalized_force)."""
-    rot = sx_rotation_body(q[3], q[4], q[5])
-    qm = sx_euler_rate_matrix(q[3], q[4])
-    wrench = ca.DM(_mixer(spec)) @ thrust
-    return ca.vertcat(rot @ wrench[0:3], qm.T @ wrench[3:6], torque)
-
-
-def fault_input_size(spec: AerialManipulatorSpec) -> int:
-    """Length of a faulty kernel's ``f``: noise (9), alive (1), wind (3 nb), drag (nb)."""
-    nb = 1 + spec.n_joints + (1 if spec.component is not None else 0)
-    return 10 + 4 * nb
-
-
-def drag_generalized_force(
-    spec: AerialManipulatorSpec, q: ca.SX, qd: ca.SX, wind: ca.SX, drag: ca.SX
-) -> ca.SX:
-    """Σ_b J_v,bᵀ k_b (w_b − J_v,b q̇): linear drag on every body's centre of mass, with
-    w_b the wind at that centre (quadmanip.sim.faults.wind.drag_force)."""
-    out = ca.SX.zeros(spec.n_dof)
-    for b, body in enumerate(symbolic_bodies(spec, q)):
-        jv = ca.jacobian(body.com, q)
-        out += jv.T @ (drag[b] * (wind[3 * b : 3 * b + 3] - jv @ qd))
-    return out
 
 
 def _checked(out: LawOutput, law: AgentLaw, k: int, n_mem: int, sampled: bool) -> LawOutput:
@@ -295,13 +232,13 @@ def closed_loop_symbols(
     qm = sx_euler_rate_matrix(q[3], q[4])
     force_body = rot.T @ u_f
     torque_body = ca.solve(qm.T, u_tau)
-    thrust_raw = ca.DM(np.linalg.pinv(_mixer(spec))) @ ca.vertcat(force_body, torque_body)
+    thrust_raw = ca.DM(np.linalg.pinv(mixer(spec))) @ ca.vertcat(force_body, torque_body)
     thrust = ca.fmin(ca.fmax(thrust_raw, g["thrust_low"]), g["thrust_high"])
     torque = ca.fmin(ca.fmax(u_alpha, -g["torque_limit"]), g["torque_limit"])
     if f is None:
         # plant (34), (22)
-        u = _applied_force(spec, q, thrust, torque)
-        qdd = _cholesky_solve(mass, u - cor @ qd - grav)
+        u = applied_force(spec, q, thrust, torque)
+        qdd = cholesky_solve(mass, u - cor @ qd - grav)
     else:
         nb = (f.shape[0] - 10) // 4
         if sensed:  # the controller's estimate: q + [e_p, e_φ, 0], q̇ + [e_ṗ, 0]
@@ -327,14 +264,14 @@ def closed_loop_symbols(
                 )
             )
         thrust, torque = f[9] * thrust, f[9] * torque  # the actuation mask
-        u = _applied_force(spec, q_true, thrust, torque) + drag_generalized_force(
+        u = applied_force(spec, q_true, thrust, torque) + drag_generalized_force(
             spec, q_true, qd_true, f[10 : 10 + 3 * nb], f[10 + 3 * nb :]
         )
         if sensed:  # the plant moves with its own state, not the controller's estimate
             plant = lean_terms(spec, q_true, qd_true)
-            qdd = _cholesky_solve(plant.mass, u - plant.bias)
+            qdd = cholesky_solve(plant.mass, u - plant.bias)
         else:
-            qdd = _cholesky_solve(mass, u - cor @ qd - grav)
+            qdd = cholesky_solve(mass, u - cor @ qd - grav)
     return ClosedLoopSymbols(
         q_true,
         qd_true,
@@ -415,67 +352,6 @@ def continuous_functions(
         opts,
     )
     return rhs, jac, mass_function(spec)
-
-
-def wind_functions(spec: AerialManipulatorSpec) -> tuple[ca.Function, ...]:
-    """(coms, drag, plant, step) for wind in the fast path (nb bodies, k = n_dof):
-
-    cl_coms(q) -> the bodies' centres of mass (3 nb), where the wind is evaluated;
-    cl_drag(q, q̇, wind, drag) -> Σ_b J_v,bᵀ k_b (w_b − v_b) (k);
-    cl_plant_wind(x, thrust, torque, wind, drag) -> ẋ = [q̇, q̈] of the plant under held
-    commands and the drag (a sampled run's RK4 stage, integrate.run_sampled);
-    cl_step_wind(x, thrust, torque, h, stages, drag) -> one such RK4 step when the wind is
-    the same at every body (no turbulence): ``stages`` = w at t, t + h/2 and t + h (9).
-    """
-    k, p = spec.n_dof, spec.n_joints
-    nb = (fault_input_size(spec) - 10) // 4
-    q, qd = ca.SX.sym("q", k), ca.SX.sym("qd", k)
-    wind, drag = ca.SX.sym("wind", 3 * nb), ca.SX.sym("drag", nb)
-    x = ca.SX.sym("x", 2 * k)
-    thrust, torque = ca.SX.sym("thrust", 4), ca.SX.sym("torque", p)
-    opts = {"cse": True}
-    coms = ca.Function(
-        "cl_coms",
-        [q],
-        [ca.vertcat(*[b.com for b in symbolic_bodies(spec, q)])],
-        ["q"],
-        ["coms"],
-        opts,
-    )
-    force = ca.Function(
-        "cl_drag",
-        [q, qd, wind, drag],
-        [drag_generalized_force(spec, q, qd, wind, drag)],
-        ["q", "qd", "wind", "drag"],
-        ["force"],
-        opts,
-    )
-    xq, xv = x[:k], x[k:]
-    terms = lean_terms(spec, xq, xv)
-    u = _applied_force(spec, xq, thrust, torque) + drag_generalized_force(spec, xq, xv, wind, drag)
-    plant = ca.Function(
-        "cl_plant_wind",
-        [x, thrust, torque, wind, drag],
-        [ca.vertcat(xv, _cholesky_solve(terms.mass, u - terms.bias))],
-        ["x", "thrust", "torque", "wind", "drag"],
-        ["xdot"],
-        opts,
-    )
-    h, stages = ca.SX.sym("h"), ca.SX.sym("stages", 9)
-    at = [ca.repmat(stages[3 * i : 3 * i + 3], nb, 1) for i in range(3)]  # t, t + h/2, t + h
-    k1 = plant(x, thrust, torque, at[0], drag)
-    k2 = plant(x + 0.5 * h * k1, thrust, torque, at[1], drag)
-    k3 = plant(x + 0.5 * h * k2, thrust, torque, at[1], drag)
-    k4 = plant(x + h * k3, thrust, torque, at[2], drag)
-    step = ca.Function(
-        "cl_step_wind",
-        [x, thrust, torque, h, stages, drag],
-        [x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)],
-        ["x", "thrust", "torque", "h", "stages", "drag"],
-        ["x_next"],
-        opts,
-    )
-    return coms, force, plant, step
 
 
 def mass_function(spec: AerialManipulatorSpec) -> ca.Function:

@@ -13,16 +13,14 @@ Each kind of fault is one idea in one module, composed into the closed loop's ke
 * :mod:`.disturbance` — the protocol of external forces on the bodies (kind
   "disturbance"); :mod:`.wind`, the built-in "wind": constant wind, gusts and turbulence
   through linear drag, an external generalised force into the plant;
-* actuator limits are the kernels' own limits, replaced (:func:`.failures.actuator_limits`);
+* actuator limits are the kernels' own limits, replaced (the scenario layer resolves and
+  checks them: :func:`quadmanip.scenario.build.actuator_limits`);
 * :mod:`.report` — what the faults did in a run (``result.extra["faults"]``).
 
-The summary's ``faults`` entry is analysis: :func:`quadmanip.analysis.faults.fault_summary`
-(still importable from here).
+The summary's ``faults`` entry is analysis: :func:`quadmanip.analysis.faults.fault_summary`.
 """
 
 from __future__ import annotations
-
-from typing import Any
 
 from quadmanip.sim.faults.common import counter_generator
 from quadmanip.sim.faults.disturbance import AirFlow, Bodies, BodyForce, Disturbance, WindField
@@ -50,16 +48,5 @@ __all__ = [
     "counter_generator",
     "drag_coefficients",
     "fault_report",
-    "fault_summary",
     "message_times",
 ]
-
-
-def __getattr__(name: str) -> Any:
-    # The summary moved to analysis (which sits below sim); imported on first use only,
-    # so that sim never imports analysis at import time.
-    if name in ("fault_summary", "_surviving_formation"):
-        from quadmanip.analysis import faults
-
-        return getattr(faults, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

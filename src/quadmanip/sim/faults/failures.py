@@ -125,19 +125,6 @@ class FaultMonitor(Monitor):
         return super().check(t, x)
 
 
-def actuator_limits(
-    cfg: Any, low: float | None, high: float | None, torque: float | None
-) -> tuple[float | None, float | None, float | None]:
-    """(thrust_min, thrust_max, joint torque limit) with ``faults.actuators`` applied over
-    the robot's; thrust_min above thrust_max is an input error (the loader's own check)."""
-    from quadmanip.scenario.runnable import fault_thrust_limits
-
-    act = cfg.actuators
-    low, high = fault_thrust_limits(act, low, high)
-    limit = act.joint_torque_limit if act.joint_torque_limit is not None else torque
-    return low, high, limit
-
-
 def check_edge_losses(
     cfg: Any,
     in_a: Callable[[int, int], bool],
@@ -155,7 +142,3 @@ def check_edge_losses(
                 f"{'graphs' if loss.graphs == 'both' else loss.graphs + ' graph'}; "
                 f"the position graph's edges are {edges()}"
             )
-
-
-def fault_seed(cfg: Any, scenario: Any) -> int:
-    return int(cfg.seed if cfg.seed is not None else scenario.seed)
