@@ -20,8 +20,9 @@ from __future__ import annotations
 
 import hashlib
 import importlib.util
+import inspect
 import sys
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -124,6 +125,58 @@ def lookup(kind: str, name: str, field: str | None = None) -> Any:
             f"{', '.join(sorted(parts)) or '(none registered)'}, or register your own "
             "in a plugin file (docs/extending.md)"
         ) from None
+
+
+def parameters(kind: str, name: str, field: str | None = None) -> dict[str, bool]:
+    """The options the part ``name`` of ``kind`` takes (its factory's keyword
+    parameters), each with whether it is required."""
+    factory = lookup(kind, name, field=field)
+    try:
+        signature = inspect.signature(factory)
+    except (TypeError, ValueError):  # pragma: no cover - a builtin without a signature
+        return {}
+    return {
+        p.name: p.default is inspect.Parameter.empty
+        for p in signature.parameters.values()
+        if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
+    }
+
+
+def construct(
+    kind: str,
+    name: str,
+    kwargs: Mapping[str, Any],
+    *,
+    field: str,
+    noun: str,
+    protocol: type,
+    members: Sequence[str],
+    hint: str,
+) -> Any:
+    """``factory(**kwargs)`` for the part ``name`` of ``kind``, checked against ``protocol``.
+
+    A plugin's factory that raises, or an answer that is not a ``protocol`` (it lacks one
+    of ``members``), is one line naming ``field``; a built-in's own failure propagates.
+    """
+    factory = lookup(kind, name, field=field)
+    file = plugin_file(kind, name)
+    try:
+        part = factory(**kwargs)
+    except QuadmanipInputError:
+        raise
+    except Exception as exc:
+        if file is None:
+            raise
+        raise QuadmanipInputError(
+            f"{field}: the {name!r} {noun} refused its options: {describe_failure(exc, file)}"
+        ) from None
+    if not isinstance(part, protocol):
+        missing = [m for m in members if not hasattr(part, m)] or list(members)
+        raise QuadmanipInputError(
+            f"{field}: the {name!r} {noun} is not a {protocol.__name__} (it has no "
+            f"{', '.join(missing)}); {hint}"
+        )
+    return part
 
 
 def items(kind: str) -> Iterator[tuple[str, Any]]:

@@ -9,7 +9,6 @@ and everything in ``[avoidance.options]``.
 
 from __future__ import annotations
 
-import inspect
 import math
 from collections.abc import Mapping
 from typing import Any
@@ -28,16 +27,7 @@ REFERENCE_FILTERS = ("apf",)
 
 def parameters(name: str) -> dict[str, bool]:
     """The options the filter ``name`` takes, each with whether it is required."""
-    factory = registry.lookup("safety", name, field="avoidance.kind")
-    try:
-        signature = inspect.signature(factory)
-    except (TypeError, ValueError):  # pragma: no cover - a builtin without a signature
-        return {}
-    return {
-        p.name: p.default is inspect.Parameter.empty
-        for p in signature.parameters.values()
-        if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
-    }
+    return registry.parameters("safety", name, field="avoidance.kind")
 
 
 def make_filter(
@@ -51,7 +41,6 @@ def make_filter(
     An option it does not take, one it needs and is not given, a failing factory or an
     answer that is no :class:`SafetyFilter` is one line naming ``avoidance.<field>``.
     """
-    factory = registry.lookup("safety", name, field="avoidance.kind")
     params = parameters(name)
     kwargs: dict[str, Any] = {}
     for key, value in (("detection_radius", detection_radius), ("safe_distance", safe_distance)):
@@ -75,28 +64,16 @@ def make_filter(
             raise QuadmanipInputError(
                 f"avoidance.options.{key}: required for avoidance.kind = {name!r}"
             )
-    file = registry.plugin_file("safety", name)
-    try:
-        flt = factory(**kwargs)
-    except QuadmanipInputError:
-        raise
-    except Exception as exc:
-        if file is None:
-            raise
-        raise QuadmanipInputError(
-            f"avoidance.kind: the {name!r} safety filter refused its options: "
-            f"{registry.describe_failure(exc, file)}"
-        ) from None
-    if not isinstance(flt, SafetyFilter):
-        missing = [
-            m
-            for m in ("radius", "reads_velocity", "pair_force", "pair_jacobian")
-            if not hasattr(flt, m)
-        ]
-        raise QuadmanipInputError(
-            f"avoidance.kind: the {name!r} safety filter is not a SafetyFilter (it has no "
-            f"{', '.join(missing)}); subclass quadmanip.control.safety.PairFilter"
-        )
+    flt = registry.construct(
+        "safety",
+        name,
+        kwargs,
+        field="avoidance.kind",
+        noun="safety filter",
+        protocol=SafetyFilter,
+        members=("radius", "reads_velocity", "pair_force", "pair_jacobian"),
+        hint="subclass quadmanip.control.safety.PairFilter",
+    )
     radius = getattr(flt, "radius", None)
     if (
         isinstance(radius, bool)

@@ -8,7 +8,6 @@ path alike; :func:`adjacency_of` asks it for a team's graph and checks the answe
 
 from __future__ import annotations
 
-import inspect
 from collections.abc import Mapping
 from typing import Any, Protocol
 
@@ -51,16 +50,7 @@ class GraphSettings(Protocol):
 
 def parameters(name: str) -> dict[str, bool]:
     """The options the topology ``name`` takes, each with whether it is required."""
-    factory = registry.lookup("topology", name, field="graph.topology")
-    try:
-        signature = inspect.signature(factory)
-    except (TypeError, ValueError):  # pragma: no cover - a builtin without a signature
-        return {}
-    return {
-        p.name: p.default is inspect.Parameter.empty
-        for p in signature.parameters.values()
-        if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
-    }
+    return registry.parameters("topology", name, field="graph.topology")
 
 
 def takers(option: str) -> list[str]:
@@ -82,7 +72,6 @@ def make_topology(
     passed when given, ``options`` always. An option it does not take, or one it needs
     and is not given, is one line naming ``graph.<option>``.
     """
-    factory = registry.lookup("topology", name, field="graph.topology")
     params = parameters(name)
     given: dict[str, Any] = {"k": k, "adjacency": adjacency}
     kwargs = {key: value for key, value in given.items() if value is not None}
@@ -117,28 +106,16 @@ def make_topology(
         if required and key not in kwargs:
             where = f"graph.{key}" if key in FIELDS else f"graph.options.{key}"
             raise QuadmanipInputError(f"{where}: required for topology {name!r}")
-    file = registry.plugin_file("topology", name)
-    try:
-        topology = factory(**kwargs)
-    except QuadmanipInputError:
-        raise
-    except Exception as exc:
-        if file is None:
-            raise
-        raise QuadmanipInputError(
-            f"graph.topology: the {name!r} topology refused its options: "
-            f"{registry.describe_failure(exc, file)}"
-        ) from None
-    if not isinstance(topology, Topology):
-        missing = [
-            m
-            for m in ("adjacency", "adjacency_at", "directed", "time_varying")
-            if not hasattr(topology, m)
-        ]
-        raise QuadmanipInputError(
-            f"graph.topology: the {name!r} topology is not a Topology (it has no "
-            f"{', '.join(missing)}); subclass quadmanip.control.topology.StaticTopology"
-        )
+    topology: Topology = registry.construct(
+        "topology",
+        name,
+        kwargs,
+        field="graph.topology",
+        noun="topology",
+        protocol=Topology,
+        members=("adjacency", "adjacency_at", "directed", "time_varying"),
+        hint="subclass quadmanip.control.topology.StaticTopology",
+    )
     return topology
 
 

@@ -28,7 +28,6 @@ restarts there). A scenario picks one by ``faults.disturbance.kind`` (default "w
 
 from __future__ import annotations
 
-import inspect
 from collections.abc import Callable
 from typing import Any, Protocol, runtime_checkable
 
@@ -179,16 +178,7 @@ def checked_force(disturbance: Any, t: float, bodies: Bodies) -> np.ndarray:
 
 def parameters(name: str) -> dict[str, bool]:
     """The options the disturbance ``name`` takes, each with whether it is required."""
-    factory = registry.lookup("disturbance", name, field="faults.disturbance.kind")
-    try:
-        signature = inspect.signature(factory)
-    except (TypeError, ValueError):  # pragma: no cover - a builtin without a signature
-        return {}
-    return {
-        p.name: p.default is inspect.Parameter.empty
-        for p in signature.parameters.values()
-        if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
-    }
+    return registry.parameters("disturbance", name, field="faults.disturbance.kind")
 
 
 #: What a factory may take besides its options: the faults' seed and the [faults.wind] table.
@@ -206,7 +196,6 @@ def make_disturbance(faults: Any, seed: int) -> Any:
     cfg = faults.disturbance
     name = cfg.kind
     field = "faults.disturbance"
-    factory = registry.lookup("disturbance", name, field=f"{field}.kind")
     params = parameters(name)
     kwargs: dict[str, Any] = {
         key: value for key, value in (("seed", seed), ("wind", faults.wind)) if key in params
@@ -222,22 +211,14 @@ def make_disturbance(faults: Any, seed: int) -> Any:
     for key, required in params.items():
         if required and key not in kwargs:
             raise QuadmanipInputError(f"{field}.options.{key}: required for kind = {name!r}")
-    file = registry.plugin_file("disturbance", name)
-    try:
-        made = factory(**kwargs)
-    except QuadmanipInputError:
-        raise
-    except Exception as exc:
-        if file is None:
-            raise
-        raise QuadmanipInputError(
-            f"{field}.kind: the {name!r} disturbance refused its options: "
-            f"{registry.describe_failure(exc, file)}"
-        ) from None
-    if not isinstance(made, Disturbance):
-        raise QuadmanipInputError(
-            f"{field}.kind: the {name!r} disturbance is not a Disturbance (it needs "
-            "breakpoints() and force(t, bodies)); subclass quadmanip.sim.faults.disturbance."
-            "BodyForce or WindField"
-        )
+    made = registry.construct(
+        "disturbance",
+        name,
+        kwargs,
+        field=f"{field}.kind",
+        noun="disturbance",
+        protocol=Disturbance,
+        members=("breakpoints", "force"),
+        hint="subclass quadmanip.sim.faults.disturbance.BodyForce or WindField",
+    )
     return made
