@@ -152,6 +152,8 @@ CORPUS: dict[str, str] = {
             "[0.1, 0.1, 0.1, 0.1]",
             "{ a = 1 }",
             "[0.1, nan, 0.1]",
+            "1e308",
+            "[0.1, 1e5, 0.1]",
         )
     },
     "repetitions a number": _top("repetitions = 3", REPS),

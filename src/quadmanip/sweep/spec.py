@@ -47,6 +47,7 @@ from typing import Any
 import numpy as np
 
 from quadmanip.errors import QuadmanipInputError, one_line
+from quadmanip.scenario.bounds import LENGTH_MAX
 from quadmanip.scenario.limits import check_file_size
 from quadmanip.sweep.axes import Axis, check_size, flatten_axes, grid, parse_axis
 from quadmanip.sweep.base import base_plugins, check_paths, resolve_base
@@ -259,8 +260,12 @@ def _jitter(label: str, reps: Mapping[str, Any]) -> tuple[float, float, float]:
     jitter: list[float] = []
     for value in jitter_list:
         sigma = finite_number(label, "repetitions.position_jitter", value, "the std")
-        if sigma < 0:
-            raise spec_error(label, "repetitions.position_jitter", f"must be ≥ 0, got {sigma:g}")
+        if not 0 <= sigma <= LENGTH_MAX:
+            raise spec_error(
+                label,
+                "repetitions.position_jitter",
+                f"must be in [0, {LENGTH_MAX:g}] m (a position's own bound), got {sigma:g}",
+            )
         jitter.append(sigma)
     return jitter[0], jitter[1], jitter[2]
 
