@@ -24,8 +24,8 @@ from typing import Any
 
 import numpy as np
 
-#: Variables with a time axis that a chunk appends.
-TIME_VARIABLES = (
+#: A Result's logged series, one sample per time.
+SAMPLE_SERIES = (
     "time",
     "q",
     "qd",
@@ -35,10 +35,9 @@ TIME_VARIABLES = (
     "joint_targets",
     "saturated",
     "joint_saturated",
-    "min_pair_distance",
-    "min_pair",
-    "pair_distance",
 )
+#: Variables with a time axis that a chunk appends.
+TIME_VARIABLES = (*SAMPLE_SERIES, "min_pair_distance", "min_pair", "pair_distance")
 
 
 class LazySeries:
@@ -168,17 +167,7 @@ def _head(result: Any) -> Any:
     import dataclasses
 
     fields = {}
-    for name in (
-        "time",
-        "q",
-        "qd",
-        "euler_desired",
-        "rotor_thrusts",
-        "joint_torques",
-        "joint_targets",
-        "saturated",
-        "joint_saturated",
-    ):
+    for name in SAMPLE_SERIES:
         value = getattr(result, name)
         fields[name] = None if value is None else np.asarray(value[0:1])
     extra = dict(result.extra)
