@@ -24,6 +24,7 @@ import numpy as np
 from quadmanip.errors import QuadmanipInputError
 from quadmanip.io.results import check_out_file
 from quadmanip.sweep.folder import MANIFEST_NAME
+from quadmanip.sweep.spec import RESERVED_COLUMNS
 from quadmanip.sweep.table import read_table
 
 __all__ = ["STATUS_COLOURS", "sweep_plot"]
@@ -39,17 +40,7 @@ STATUS_COLOURS = {
     "invalid": "#9e9e9e",
     "error": "#212121",
 }
-_META = {
-    "run_id",
-    "index",
-    "point",
-    "repetition",
-    "seed",
-    "status",
-    "message",
-    "warnings",
-    "run_wall_time",
-}
+_META = set(RESERVED_COLUMNS)
 
 
 def _swept_groups(out: Path, frame: Any) -> list[list[str]]:
