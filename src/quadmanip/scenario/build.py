@@ -26,6 +26,7 @@ from quadmanip.control.safety import make_filter
 from quadmanip.errors import PhysicalConsistencyWarning, QuadmanipInputError
 from quadmanip.model import AerialManipulatorSpec, presets
 from quadmanip.registry import load_plugin
+from quadmanip.scenario.law_options import law_parameter_values
 from quadmanip.scenario.runnable import fault_thrust_limits
 from quadmanip.scenario.schema import Scenario
 from quadmanip.sim.controller import CompiledPlant, TeamController
@@ -213,6 +214,9 @@ def run_spec(scenario: Scenario) -> RunSpec:
             backend=solver.backend,
         ),
         faults=fault_settings,
+        law_parameters=law_parameter_values(
+            ctl.law, dict(ctl.law_parameters), int(spec.n_joints)
+        ),
         source=scenario,
     )
 

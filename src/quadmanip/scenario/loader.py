@@ -44,6 +44,7 @@ from quadmanip.scenario.checks import (
     check_parts,
     check_timing,
 )
+from quadmanip.scenario.law_options import check_law_parameters
 from quadmanip.scenario.limits import check_depth, check_file_size, loads
 from quadmanip.scenario.memory import check_log_memory
 from quadmanip.scenario.messages import ScenarioError, parse_loc, show_value
@@ -277,6 +278,7 @@ def validate_scenario(scn: Scenario, strict: bool = False) -> Scenario:
     check_avoidance(scn)
     check_parts(scn)  # the safety filter and the disturbance, by name, with their options
     check_agents(scn, n_joints, spec.name)
+    check_law_parameters(scn, n_joints)
     check_graph(scn, "graph", scn.graph)
     if scn.velocity_graph is not None:
         check_graph(scn, "velocity_graph", scn.velocity_graph)

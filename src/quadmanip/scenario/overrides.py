@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import copy
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, get_origin
 
 import numpy as np
 
@@ -90,6 +90,8 @@ def _set_path(root: dict, key: Any, value: Any) -> None:
                     container[part] = {}
                 elif isinstance(fields[part].default, list | tuple):
                     container[part] = list(fields[part].default)
+                elif isinstance(fields[part].default, dict):  # options: a free table
+                    container[part] = dict(fields[part].default)
                 else:
                     raise ScenarioError(
                         key,
@@ -99,6 +101,17 @@ def _set_path(root: dict, key: Any, value: Any) -> None:
                     )
             container = container[part]
             tp = child
+        elif get_origin(utp) is dict and isinstance(container, dict):
+            # a free table (a part's options, a law's parameters): any key, one level
+            if not last:
+                raise ScenarioError(
+                    key,
+                    f"'{dotted_path([*walked, part])}' is an entry of the table '{here}'; "
+                    f"stop the path there and give the entry's value",
+                    override=True,
+                )
+            container[part] = value
+            return
         elif is_sequence_type(utp):
             if not isinstance(container, list):
                 raise ScenarioError(

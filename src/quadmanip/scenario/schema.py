@@ -173,6 +173,13 @@ class ControlConfig(_Strict):
 
     # a registered law: "simplified" (76)-(78), "full" (45)/(64)/(72), or a plugin's
     law: LawName = "simplified"
+    law_parameters: dict[str, Any] = Field(
+        default={},
+        description=(
+            "the law's own parameters by name (a number, or one per entry), each finite and "
+            "within ±1e6; scenario/law_options.py"
+        ),
+    )
     rate: Rate | None = Field(
         default=None, description=f"Hz, {span(0, RATE_MAX, open_lo=True)}; none: continuous"
     )

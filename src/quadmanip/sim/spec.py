@@ -9,8 +9,8 @@ values the scenario layer resolved (the seed, the checked actuator limits).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
@@ -96,6 +96,8 @@ class RunSpec:
     sample_dt: float
     solver: SolverSettings
     faults: FaultSettings | None = None
+    #: the law's own parameters by name (``[control.law_parameters]``); defaults elsewhere
+    law_parameters: Mapping[str, tuple[float, ...]] = field(default_factory=dict)
     source: Any = None  # carried into Result.scenario as given; the simulator never reads it
 
     @property

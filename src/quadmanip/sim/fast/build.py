@@ -36,6 +36,7 @@ def build_fast_team(run: RunSpec) -> tuple[FastTeam, np.ndarray, np.ndarray, sp.
         kernel="nominal" if run.faults is None else run.faults.kernel,
         law=run.law,
         period=None if run.rate is None else 1.0 / run.rate,
+        law_parameters=run.law_parameters,
     )
     if av:  # the safety filter by name (control.safety): the potential by default
         team.use_filter(run.safety_filter)
