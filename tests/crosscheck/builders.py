@@ -2,8 +2,10 @@
 
 Shared by ``tests/crosscheck`` and ``benchmarks/dynamics.py`` (which puts this folder on
 ``sys.path``). The engine builders use none of the project's kinematics: they get only
-the spec's numbers (masses, centres of mass, inertias, joint axes and origins), and the
-coordinate maps below are written out here afresh.
+the spec's numbers (masses, centres of mass, inertias, joint axes, origins and fixed
+rotations, rotor positions, axes, spins and drag factors), and the coordinate maps below
+are written out here afresh. ``hextilt`` is the shipped Hextilt URDF (joint origins with
+``rpy``) on tilted hexarotor rotors, so joint rotations and an N-rotor layout are covered.
 
 Coordinates
 -----------
@@ -32,6 +34,10 @@ import numpy as np
 from quadmanip.errors import PhysicalConsistencyWarning
 from quadmanip.model import AerialManipulator, presets
 from quadmanip.model.spec import AerialManipulatorSpec
+from quadmanip.model.urdf import PAPER_URDF, spec_from_urdf
+
+#: The Hextilt hexarotor with a 5-DOF arm (example-robot-data), shipped beside the paper's.
+HEXTILT_URDF = PAPER_URDF.parent / "hextilt_flying_arm_5.urdf"
 
 SPECS = {
     "paper": lambda: presets.paper_spec(),
@@ -39,6 +45,7 @@ SPECS = {
     "three-joint": lambda: presets.three_joint_spec(),
     "three-joint+component": lambda: presets.three_joint_spec(component=True),
     "physical": lambda: presets.physical_spec(),
+    "hextilt": lambda: spec_from_urdf(HEXTILT_URDF, rotors="hex-tilted", arm_length=0.25),
 }
 
 
@@ -168,7 +175,7 @@ class PinocchioRobot:
         mass, com, inertia = bodies[0]
         model.appendBodyToJoint(parent, pin.Inertia(mass, com, inertia), pin.SE3.Identity())
         for j, link in enumerate(spec.links):
-            placement = pin.SE3(np.eye(3), np.array(link.joint.origin))
+            placement = pin.SE3(np.array(link.joint.rotation), np.array(link.joint.origin))
             joint = pin.JointModelRevoluteUnaligned(np.array(link.joint.axis))
             parent = model.addJoint(parent, joint, placement, f"joint{j + 1}")
             mass, com, inertia = bodies[j + 1]
@@ -248,21 +255,26 @@ def mjcf(spec: AerialManipulatorSpec) -> tuple[str, dict[int, np.ndarray]]:
     overwrite: dict[int, np.ndarray] = {}
     bodies = _bodies(spec)
     mass, com, inertia = bodies[0]
+    rotors, actuators = rotor_sites(spec)
     opening = [
         '<body name="quadrotor" pos="0 0 0">',
         '<freejoint name="base"/>',
         inertial(mass, com, inertia, 1),
+        *rotors,
     ]
     closing = ["</body>"]
     for j, link in enumerate(spec.links):
         mass, com, inertia = bodies[j + 1]
+        turn = np.array(link.joint.rotation)  # the fixed rotation: the body's own quat
+        quat = "" if np.array_equal(turn, np.eye(3)) else f' quat="{_fmt(quaternion_wxyz(turn))}"'
         opening += [
-            f'<body name="link{j + 1}" pos="{_fmt(link.joint.origin)}">',
+            f'<body name="link{j + 1}" pos="{_fmt(link.joint.origin)}"{quat}>',
             f'<joint name="joint{j + 1}" type="hinge" pos="0 0 0" '
             f'axis="{_fmt(link.joint.axis)}" damping="0" armature="0" limited="false"/>',
             inertial(mass, com, inertia, j + 2),
         ]
         closing.append("</body>")
+        actuators.append(f'<motor name="tau{j + 1}" joint="joint{j + 1}" gear="1"/>')
     if spec.component is not None:
         comp = spec.component
         opening += [
@@ -279,10 +291,37 @@ def mjcf(spec: AerialManipulatorSpec) -> tuple[str, dict[int, np.ndarray]]:
             *opening,
             *reversed(closing),
             "</worldbody>",
+            "<actuator>",
+            *actuators,
+            "</actuator>",
             "</mujoco>",
         ]
     )
     return xml, overwrite
+
+
+def _rotors(spec: AerialManipulatorSpec) -> list[tuple[np.ndarray, np.ndarray, float]]:
+    """(position, unit thrust axis, signed drag s·c) of each rotor, read off the spec;
+    an empty ``rotors`` is eq. (35)'s '+' (1 at +x, 2 at +y, 3 at −x, 4 at −y, +c on 1, 3)."""
+    quad = spec.quadrotor
+    if quad.rotors:
+        return [(np.array(r.position), np.array(r.axis), r.spin * r.drag) for r in quad.rotors]
+    d, c, z = quad.arm_length, quad.drag_factor, np.array([0.0, 0.0, 1.0])
+    spots = [(d, 0.0, 0.0), (0.0, d, 0.0), (-d, 0.0, 0.0), (0.0, -d, 0.0)]
+    return [(np.array(p), z, c if k % 2 == 0 else -c) for k, p in enumerate(spots)]
+
+
+def rotor_sites(spec: AerialManipulatorSpec) -> tuple[list[str], list[str]]:
+    """Each rotor as a site of the quadrotor body (its z axis the thrust axis) and a site
+    actuator whose gear [0, 0, 1, 0, 0, s·c] is a thrust along the axis and its drag
+    torque about it: the MJCF of the rotors, and the actuators (joint motors follow)."""
+    sites, actuators = [], []
+    for k, (pos, axis, drag) in enumerate(_rotors(spec)):
+        sites.append(f'<site name="rotor{k + 1}" pos="{_fmt(pos)}" zaxis="{_fmt(axis)}"/>')
+        actuators.append(
+            f'<general name="thrust{k + 1}" site="rotor{k + 1}" gear="0 0 1 0 0 {drag!r}"/>'
+        )
+    return sites, actuators
 
 
 def _fmt(values: object) -> str:
@@ -322,3 +361,14 @@ class MujocoRobot:
         mujoco.mj_forward(model, data)
         grav = data.qfrc_bias.copy()
         return t.T @ m_eng @ t, t.T @ (bias + m_eng @ tdot_qd), t.T @ grav
+
+    def actuation(self, q: np.ndarray, thrusts: np.ndarray, torques: np.ndarray) -> np.ndarray:
+        """The generalised force of rotor thrusts and joint torques in our coordinates:
+        Tᵀ qfrc_actuator (the virtual work is the same in both coordinates)."""
+        mujoco, model, data = self.mujoco, self.model, self.data
+        t, _ = velocity_map(q, np.zeros_like(q), linear_body=False)
+        data.qpos[:] = np.concatenate([q[0:3], quaternion_wxyz(_rot(q[3:6])), q[6:]])
+        data.qvel[:] = 0.0
+        data.ctrl[:] = np.concatenate([thrusts, torques])
+        mujoco.mj_forward(model, data)
+        return t.T @ data.qfrc_actuator

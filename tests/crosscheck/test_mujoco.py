@@ -13,7 +13,8 @@ mujoco = pytest.importorskip("mujoco")
 
 from .builders import MujocoRobot, mjcf, random_states, robot_and_spec  # noqa: E402
 
-ROBOTS = ["paper", "paper+component", "three-joint", "three-joint+component"]
+#: hextilt: a URDF robot whose joints have fixed rotations (rpy), on six tilted rotors
+ROBOTS = ["paper", "paper+component", "three-joint", "three-joint+component", "hextilt"]
 
 
 @pytest.mark.parametrize("name", ROBOTS)
@@ -43,3 +44,39 @@ def test_mujoco_refuses_the_papers_quadrotor_inertia() -> None:
     engine = MujocoRobot(spec)
     np.testing.assert_array_equal(engine.model.body_inertia[1], [1.0, 1.0, 2.48])
     np.testing.assert_allclose(engine.model.body_iquat[1], [1.0, 0.0, 0.0, 0.0])
+
+
+@pytest.mark.parametrize("name", ["paper", "hextilt"])
+def test_rotor_thrusts_match_mujoco_site_actuators(name: str) -> None:
+    """Eq. (34)-(35) for any layout: u = [R_b Ω_f F; Qᵀ Ω_τ F; u_α] equals MuJoCo's
+    generalised force of a thrust and drag torque at each rotor's site (the '+' of the
+    paper; six tilted rotors of Hextilt, whose Ω is 6 × 6) and of the joint motors."""
+    from quadmanip.model.actuation import generalized_force, quadrotor_mixer
+
+    _, spec = robot_and_spec(name)
+    engine = MujocoRobot(spec)
+    mixer = quadrotor_mixer(spec.quadrotor)
+    assert engine.model.nu == mixer.shape[1] + spec.n_joints
+    rng = np.random.default_rng(7)
+    for q, _ in random_states(spec.n_dof, count=10, seed=13):
+        thrusts = rng.uniform(0.0, 10.0, mixer.shape[1])
+        torques = rng.uniform(-2.0, 2.0, spec.n_joints)
+        ours = generalized_force(q, thrusts, torques, mixer)
+        np.testing.assert_allclose(ours, engine.actuation(q, thrusts, torques), rtol=0, atol=1e-9)
+
+
+def test_a_mirrored_rotor_spin_is_caught() -> None:
+    """The comparison has teeth: one rotor's drag torque with the wrong sign disagrees."""
+    import dataclasses
+
+    from quadmanip.model.actuation import generalized_force, quadrotor_mixer
+
+    _, spec = robot_and_spec("hextilt")
+    engine = MujocoRobot(spec)
+    rotors = list(spec.quadrotor.rotors)
+    rotors[0] = dataclasses.replace(rotors[0], spin=-rotors[0].spin)
+    wrong = quadrotor_mixer(dataclasses.replace(spec.quadrotor, rotors=tuple(rotors)))
+    q, _ = next(random_states(spec.n_dof, count=1, seed=4))
+    thrusts, torques = np.full(6, 3.0), np.zeros(spec.n_joints)
+    gap = generalized_force(q, thrusts, torques, wrong) - engine.actuation(q, thrusts, torques)
+    assert np.abs(gap).max() > 1e-3

@@ -13,7 +13,8 @@ pytest.importorskip("pinocchio")
 
 from .builders import PinocchioRobot, random_states, robot_and_spec  # noqa: E402
 
-ROBOTS = ["paper", "paper+component", "three-joint", "three-joint+component"]
+#: hextilt: a URDF robot whose joints have fixed rotations (rpy), on six tilted rotors
+ROBOTS = ["paper", "paper+component", "three-joint", "three-joint+component", "hextilt"]
 
 
 @pytest.mark.parametrize("name", ROBOTS)
@@ -43,3 +44,11 @@ def test_pinocchio_coriolis_matrix_agrees_on_the_velocity_product() -> None:
         nle = pin.nle(engine.model, engine.data, qp, v)
         grav = pin.computeGeneralizedGravity(engine.model, engine.data, qp)
         np.testing.assert_allclose(c_pin @ v, nle - grav, atol=1e-10)
+
+
+def test_hextilt_exercises_joint_rotations_and_tilted_rotors() -> None:
+    """The "hextilt" spec is the case the builders' rotations and rotor sites are for."""
+    _, spec = robot_and_spec("hextilt")
+    assert sum(link.joint.turned for link in spec.links) >= 2
+    axes = np.array([r.axis for r in spec.quadrotor.rotors])
+    assert axes.shape == (6, 3) and np.abs(axes[:, :2]).max() > 0.1

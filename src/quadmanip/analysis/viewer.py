@@ -11,8 +11,9 @@ Data and decimation (so that even a 1000-agent run opens quickly):
 * Frames: at most :data:`MAX_FRAMES` (600) evenly spaced in time, and fewer when
   frames × agents × points would exceed :data:`VALUE_BUDGET` (1.5 M numbers).
 * Agents: more than :data:`POINTS_ABOVE` (200) are drawn as dots (1 point each instead
-  of 12), with trails through at most :data:`POINTS_TRAIL_POINTS` samples; more than
-  :data:`MAX_AGENTS` (5000) keep every k-th agent.
+  of 12 for the paper's robot: centre, rotor hubs, arm chain, plate), with trails through
+  at most :data:`POINTS_TRAIL_POINTS` samples; more than :data:`MAX_AGENTS` (5000) keep
+  every k-th agent.
 * Coordinates are quantised to uint16 over the scene's box (≈ span / 65535, 0.5 mm for a
   30 m scene) and stored base64, 2 bytes a number.
 * The pair-distance plot uses at most :data:`MAX_PLOT_POINTS` times; with up to 5
@@ -46,6 +47,7 @@ from quadmanip.analysis.animation import (
     sane_points,
     sane_region,
 )
+from quadmanip.analysis.clearance_viewer import closest_bodies_payload
 from quadmanip.analysis.geometry import nice_bounds, scenario_get
 
 MAX_FRAMES = 600
@@ -173,6 +175,32 @@ def _distance_series(run: RunData, agents: np.ndarray, colors: list[str]) -> dic
     return {"t": rounded(t), "series": series, "note": note, "yMax": y_max(arrays)}
 
 
+def rotor_basis(drawing: Any) -> dict[str, Any] | None:
+    """How the page turns each rotor's ring into its disc from two drawn hubs.
+
+    With b_i, b_j the two hubs (body frame) least parallel, B = [b_i, b_j, b_i × b_j]
+    and each rotor's disc vectors u, v (body), the page computes the world u as
+    [e_i, e_j, e_i × e_j] B⁻¹ u from the drawn hubs' offsets e from the centre (the same
+    linear map as R_b). None when the hubs span no plane (then no rings are drawn).
+    """
+    hubs = np.asarray(drawing.hubs, dtype=float)
+    n = len(hubs)
+    iu, ju = np.triu_indices(n, 1)
+    areas = np.linalg.norm(np.cross(hubs[iu], hubs[ju]), axis=-1)
+    scale = float(np.abs(hubs).max(initial=0.0))
+    if areas.size == 0 or areas.max() <= 1e-9 * max(scale, 1e-12) ** 2:
+        return None
+    best = int(np.argmax(areas))  # the first of the largest: the '+' takes rotors 1 and 2
+    i, j = int(iu[best]), int(ju[best])
+    frame = np.stack([hubs[i], hubs[j], np.cross(hubs[i], hubs[j])], axis=1)
+    if drawing.discs is None:
+        discs = np.broadcast_to(np.eye(3)[:2], (n, 2, 3))
+    else:
+        discs = np.asarray(drawing.discs, dtype=float)
+    coords = np.linalg.solve(frame, discs.reshape(-1, 3).T).T.reshape(n, 6)
+    return {"i": i, "j": j, "m": [[round(float(v), 9) for v in row] for row in coords]}
+
+
 def viewer_payload(
     run_dir: str | os.PathLike[str],
     *,
@@ -198,12 +226,15 @@ def viewer_payload(
             notes.append(f"Every {step}th agent is shown ({len(chosen)} of {run.n_agents}).")
         points = len(chosen) > POINTS_ABOVE
         k_points = 1 if points else 0  # fixed below from the skeleton
+        basis: dict[str, Any] | None = None
         if not points:
-            from quadmanip.analysis.geometry import robot_for_scenario
+            from quadmanip.analysis.geometry import robot_for_scenario, rotor_drawing
 
             robot = robot_for_scenario(run.scenario)
             plate = robot.spec.component is not None
-            k_points = 1 + 4 + (robot.n_joints + 1) + (4 if plate else 0)
+            drawing = rotor_drawing(robot.spec)
+            basis = rotor_basis(drawing)
+            k_points = 1 + len(drawing.hubs) + (robot.n_joints + 1) + (4 if plate else 0)
         per_frame = len(chosen) * k_points * 3
         n_frames = int(min(max_frames, run.time.size, max(2, VALUE_BUDGET // per_frame)))
         times, samples = _even_samples(run.time, n_frames)
@@ -223,24 +254,28 @@ def viewer_payload(
         )
         colors = [_hex(c) for c in data.colors]
         distance = _distance_series(run, chosen, colors)
+        closest = {} if points else closest_bodies_payload(run, samples, chosen)  # issue 13
         scenario = run.scenario
         name, status, n_total = run.name, run.status, run.n_agents
         big_r, small_r = run.detection_radius, run.safe_distance
     if data.skeleton is None:
         pts = data.centres[:, :, None, :]
-        layout = {"rotors": -1, "links": -1, "nLinks": 0, "plate": -1}
+        layout: dict[str, Any] = {"rotors": -1, "links": -1, "nLinks": 0, "plate": -1}
         rotor_radius = 0.0
         scale = 1.0
         trail_stride = max(1, math.ceil(len(times) / POINTS_TRAIL_POINTS))
     else:
         sk = data.skeleton
         pts = sk.points()
-        n_links = sk.links.shape[-2]
+        n_links, n_rotors = sk.links.shape[-2], sk.rotors.shape[-2]
         layout = {
             "rotors": 1,
-            "links": 5,
+            "nRotors": n_rotors,
+            "arms": [list(arm) for arm in sk.arms],  # hub pairs, -1 the centre
+            "rotorBasis": basis,
+            "links": 1 + n_rotors,
             "nLinks": n_links,
-            "plate": 5 + n_links if sk.plate is not None else -1,
+            "plate": 1 + n_rotors + n_links if sk.plate is not None else -1,
         }
         rotor_radius = data.rotor_radius  # true size: the scene was prepared at scale 1
         scale = float(robot_scale) if robot_scale is not None else data.auto_scale
@@ -285,6 +320,7 @@ def viewer_payload(
         "spheres": bool(spheres),
         "trails": bool(trails),
         "distance": distance,
+        "closest": closest,
         "notes": notes,
     }
 

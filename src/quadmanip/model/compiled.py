@@ -39,6 +39,16 @@ from pathlib import Path
 import casadi as ca
 
 CFLAGS = ("-O2", "-fPIC", "-shared")
+#: A C file with a function of more than this many CasADi instructions is compiled at -O1
+#: (:data:`LARGE_KERNEL_PRAGMA` on its first line): gcc -O2 takes over 15 minutes on the
+#: 190k-instruction closed-loop Jacobian of the 11-DOF Hextilt hexarotor, -O1 under a
+#: minute (benchmarks/large_kernels.py), and its right-hand side ran 2 % slower at -O1
+#: than at -O2. The presets' kernels (at most 83k: the three-joint Jacobian) stay at -O2.
+LARGE_KERNEL_INSTRUCTIONS = 100_000
+#: GCC's per-file optimisation level (clang, which also defines __GNUC__, is left alone).
+LARGE_KERNEL_PRAGMA = (
+    '#if defined(__GNUC__) && !defined(__clang__)\n#pragma GCC optimize ("O1")\n#endif\n'
+)
 
 #: Where :func:`announce_compile` speaks (INFO).
 logger = logging.getLogger("quadmanip.kernels")
@@ -164,8 +174,18 @@ def announce_compile(robot: str | None, what: str = "") -> None:
     logger.info("compiling kernels for %s (once, cached in %s)", subject, where)
 
 
+def instructions(fun: ca.Function) -> int:
+    """How many instructions ``fun``'s algorithm has (0 where CasADi cannot say)."""
+    try:
+        return int(fun.n_instructions())
+    except RuntimeError:  # not an SX/MX function (an external one, say)
+        return 0
+
+
 def generate_c(functions: list[ca.Function], name: str) -> str:
-    """The C source CasADi's code generator writes for ``functions`` (no header)."""
+    """The C source CasADi's code generator writes for ``functions`` (no header), with
+    :data:`LARGE_KERNEL_PRAGMA` first when one has over :data:`LARGE_KERNEL_INSTRUCTIONS`
+    (so the cache key, a hash of the C, tells the two builds apart)."""
     with tempfile.TemporaryDirectory() as tmp:
         src_name = f"{name}.c"
         gen = ca.CodeGenerator(src_name, {"with_header": False})
@@ -177,7 +197,10 @@ def generate_c(functions: list[ca.Function], name: str) -> str:
             gen.generate()
         finally:
             os.chdir(cwd)
-        return Path(tmp, src_name).read_text()
+        source = Path(tmp, src_name).read_text()
+    if max((instructions(f) for f in functions), default=0) > LARGE_KERNEL_INSTRUCTIONS:
+        source = LARGE_KERNEL_PRAGMA + source
+    return source
 
 
 def function_digest(source: str, cc: str) -> str:

@@ -50,6 +50,8 @@ def lean_terms(spec: AerialManipulatorSpec, q: ca.SX, qd: ca.SX) -> LeanTerms:
     jac_w = [ca.horzcat(ca.SX.zeros(3, 3), qm, ca.SX.zeros(3, n - 6))]
     for j, link in enumerate(spec.links):
         rj = sx_axis_angle(np.array(link.joint.axis), q[6 + j])
+        if link.joint.turned:  # R_child = R_parent R₀ R(a, α), as in symbolic_bodies
+            rj = ca.DM(link.joint.rotation) @ rj
         col = ca.SX.zeros(3, n)
         col[:, 6 + j] = ca.DM(link.joint.axis)
         jac_w.append(rj.T @ jac_w[-1] + col)

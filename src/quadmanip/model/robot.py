@@ -10,6 +10,7 @@ runs over agents.
 from __future__ import annotations
 
 from functools import cached_property
+from pathlib import Path
 from typing import Any
 
 import casadi as ca
@@ -20,13 +21,16 @@ from quadmanip.model import presets
 from quadmanip.model.actuation import (
     RotorLimits,
     allocate,
+    allocate_bounded,
+    allocation_matrix,
     generalized_force,
-    mixer_matrix,
+    quadrotor_mixer,
 )
 from quadmanip.model.compiled import compile_function
 from quadmanip.model.shapes import broadcast_leading, check_last_axis
-from quadmanip.model.spec import AerialManipulatorSpec
+from quadmanip.model.spec import AerialManipulatorSpec, Rotor
 from quadmanip.model.symbolic import build_symbolic_model
+from quadmanip.model.urdf import spec_from_urdf
 
 ArrayLike = Any
 
@@ -101,8 +105,9 @@ class AerialManipulator:
         self.spec = spec
         self.n_dof = spec.n_dof
         self.n_joints = spec.n_joints
-        self.mixer = mixer_matrix(spec.quadrotor.arm_length, spec.quadrotor.drag_factor)
-        self.mixer_pinv = np.linalg.pinv(self.mixer)
+        self.n_rotors = spec.quadrotor.n_rotors
+        self.mixer = quadrotor_mixer(spec.quadrotor)
+        self.mixer_pinv = allocation_matrix(spec.quadrotor)
         self.rotor_limits = RotorLimits(spec.quadrotor.thrust_min, spec.quadrotor.thrust_max)
         sym = build_symbolic_model(spec)
         self._sym = sym
@@ -127,6 +132,49 @@ class AerialManipulator:
     def physical(cls, component: bool = False) -> AerialManipulator:
         """The paper's arm on a physically consistent 1 kg quadrotor, rotors 0..10 N."""
         return cls(presets.physical_spec(component=component))
+
+    @classmethod
+    def from_urdf(
+        cls,
+        path: str | Path,
+        *,
+        rotors: str | tuple[Rotor, ...] = "+",
+        arm_length: float | None = None,
+        drag_factor: float = 0.05,
+        component: str | None = None,
+        thrust_min: float | None = None,
+        thrust_max: float | None = None,
+        gravity: float = presets.GRAVITY,
+        name: str | None = None,
+        physical_inertia: str = "error",
+    ) -> AerialManipulator:
+        """The robot of a URDF file (root link = the flying base, a chain of revolute
+        joints); see :func:`quadmanip.model.urdf.spec_from_urdf` for the arguments.
+
+        Raises :class:`~quadmanip.errors.QuadmanipInputError` naming the element at fault.
+        """
+        return cls(
+            spec_from_urdf(
+                path,
+                rotors=rotors,
+                arm_length=arm_length,
+                drag_factor=drag_factor,
+                component=component,
+                thrust_min=thrust_min,
+                thrust_max=thrust_max,
+                gravity=gravity,
+                name=name,
+                physical_inertia=physical_inertia,
+            )
+        )
+
+    @property
+    def joint_names(self) -> list[str]:
+        """The arm's joints in chain order (a URDF's joint names; link names otherwise)."""
+        return [
+            link.joint_name or link.name or f"joint{j + 1}"
+            for j, link in enumerate(self.spec.links)
+        ]
 
     def __repr__(self) -> str:
         return f"AerialManipulator({self.spec.name!r}, n_dof={self.n_dof})"
@@ -171,11 +219,11 @@ class AerialManipulator:
     def generalized_force(
         self, q: ArrayLike, rotor_thrusts: ArrayLike, joint_torques: ArrayLike
     ) -> np.ndarray:
-        """Eq. (34): u (shape ``(n_dof,)`` or ``(n, n_dof)``) from the four rotor thrusts
-        (N) and the p joint torques (N·m)."""
+        """Eq. (34): u (shape ``(n_dof,)`` or ``(n, n_dof)``) from the N rotor thrusts
+        (N; four for the '+' quadrotor) and the p joint torques (N·m)."""
         return generalized_force(
             self._vector(q, self.n_dof, "q"),
-            self._vector(rotor_thrusts, 4, "rotor_thrusts"),
+            self._vector(rotor_thrusts, self.n_rotors, "rotor_thrusts"),
             self._vector(joint_torques, self.n_joints, "joint_torques"),
             self.mixer,
         )
@@ -188,6 +236,13 @@ class AerialManipulator:
         """
         q = self._vector(q, self.n_dof, "q")
         return allocate(q, self._vector(u, self.n_dof, "u"), self.mixer_pinv)
+
+    def allocate_bounded(self, q: ArrayLike, u: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """Eq. (70) within the rotor limits: the bounded least-squares thrusts (scipy's
+        ``lsq_linear``); equal to :meth:`allocate` where that is inside the limits."""
+        q = self._vector(q, self.n_dof, "q")
+        u = self._vector(u, self.n_dof, "u")
+        return allocate_bounded(q, u, self.mixer, self.rotor_limits)
 
     def hover_thrusts(self, q: ArrayLike | None = None) -> np.ndarray:
         """Rotor thrusts (N) that hold the robot still at ``q``: the allocation of u = G(q).

@@ -8,8 +8,12 @@ Frames
 ------
 * The quadrotor body frame Σ_b sits at the quadrotor's centre of mass (eq. 7).
 * Link ``j``'s frame is its parent's frame (Σ_b for ``j = 1``), translated by
-  ``joint.origin`` and then rotated by ``α_j`` about ``joint.axis`` (both in the parent
-  frame). A link's centre of mass and inertia are given in its own frame.
+  ``joint.origin``, turned by the fixed ``joint.rotation`` (URDF's joint-origin ``rpy``;
+  the identity by default, when ``origin`` and ``axis`` are both in the parent frame) and
+  then rotated by ``α_j`` about ``joint.axis`` (in the turned frame). A link's centre of
+  mass and inertia are given in its own frame.
+* The rotors (:class:`Rotor`) sit at positions in Σ_b; ``Quadrotor.rotors`` empty is the
+  paper's '+' quadrotor of eq. (35) (:func:`quadmanip.model.rotors.rotor_layout`).
 * A grasped component is a rigid body fixed to the last link's frame (Remark 3.1).
 """
 
@@ -89,12 +93,26 @@ class RigidBody:
         return np.array(self.inertia)
 
 
+IDENTITY: Mat3 = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+
+
+def rotation_problem(rotation: np.ndarray) -> str | None:
+    """Say why a 3x3 matrix is not a rotation (RᵀR = I, det R = +1), or ``None``."""
+    if not np.allclose(rotation.T @ rotation, np.eye(3), atol=1e-9):
+        return "is not orthonormal (RᵀR ≠ I)"
+    if np.linalg.det(rotation) <= 0.0:
+        return "is a reflection (det R = −1), not a rotation"
+    return None
+
+
 @dataclass(frozen=True)
 class Joint:
-    """A revolute joint: unit ``axis`` and ``origin``, both in the parent frame."""
+    """A revolute joint: ``origin`` in the parent frame, then the fixed ``rotation``
+    (parent ← joint frame, URDF's ``rpy``), then the unit ``axis`` in the joint frame."""
 
     axis: Vec3
     origin: Vec3 = (0.0, 0.0, 0.0)
+    rotation: Mat3 = IDENTITY
 
     def __post_init__(self) -> None:
         axis = np.array(_vec3(self.axis, "axis"))
@@ -103,6 +121,40 @@ class Joint:
             raise ModelError("axis: a joint axis must be a non-zero vector")
         object.__setattr__(self, "axis", _vec3(axis / norm, "axis"))
         object.__setattr__(self, "origin", _vec3(self.origin, "origin"))
+        rotation = _mat3(self.rotation, "rotation")
+        problem = rotation_problem(np.array(rotation))
+        if problem is not None:
+            raise ModelError(f"rotation: {problem}")
+        object.__setattr__(self, "rotation", rotation)
+
+    @property
+    def turned(self) -> bool:
+        """Whether the joint has a fixed rotation (the identity adds no operation)."""
+        return self.rotation != IDENTITY
+
+
+@dataclass(frozen=True)
+class Rotor:
+    """One rotor (eq. 35, generalised): hub ``position`` in Σ_b, unit thrust ``axis`` in
+    Σ_b, ``spin`` the sign of its drag (reaction) torque about ``axis`` and ``drag`` the
+    torque per newton of thrust (c), so it adds F·axis and F·(position × axis + spin·c·axis)."""
+
+    position: Vec3
+    axis: Vec3 = (0.0, 0.0, 1.0)
+    spin: int = 1
+    drag: float = 0.05
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "position", _vec3(self.position, "rotor.position"))
+        axis = np.array(_vec3(self.axis, "rotor.axis"))
+        norm = float(np.linalg.norm(axis))
+        if norm < 1e-12:
+            raise ModelError("rotor.axis: a thrust axis must be a non-zero vector")
+        object.__setattr__(self, "axis", _vec3(axis / norm, "rotor.axis"))
+        if self.spin not in (1, -1):
+            raise ModelError(f"rotor.spin: must be +1 or -1, got {self.spin!r}")
+        if not math.isfinite(self.drag) or self.drag < 0.0:
+            raise ModelError(f"rotor.drag: must be a non-negative number, got {self.drag!r}")
 
 
 @dataclass(frozen=True)
@@ -113,6 +165,7 @@ class Link:
     body: RigidBody
     length: float = 0.0  # for drawing only; the dynamics use ``body``
     name: str = ""
+    joint_name: str = field(default="", compare=False)  # a URDF's (``joint_names``)
 
 
 @dataclass(frozen=True)
@@ -121,6 +174,8 @@ class Quadrotor:
 
     ``arm_length`` is d (rotor to centre of mass), ``drag_factor`` is c (yaw torque per
     newton of thrust). Thrust limits are per rotor, in newtons; ``None`` means unlimited.
+    ``rotors`` gives any layout (:mod:`quadmanip.model.rotors`); empty is the '+' of (35)
+    from d and c.
     """
 
     mass: float
@@ -129,9 +184,11 @@ class Quadrotor:
     drag_factor: float = 0.05
     thrust_min: float | None = None
     thrust_max: float | None = None
+    rotors: tuple[Rotor, ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "inertia", _mat3(self.inertia, "quadrotor.inertia"))
+        object.__setattr__(self, "rotors", tuple(self.rotors))
         if not math.isfinite(self.mass) or self.mass <= 0.0:
             raise ModelError(f"quadrotor.mass: must be a positive number of kg, got {self.mass!r}")
         if not math.isfinite(self.arm_length) or self.arm_length <= 0.0:
@@ -149,6 +206,11 @@ class Quadrotor:
     @property
     def body(self) -> RigidBody:
         return RigidBody(self.mass, (0.0, 0.0, 0.0), self.inertia)
+
+    @property
+    def n_rotors(self) -> int:
+        """How many rotors: len(rotors), or the '+' quadrotor's four."""
+        return len(self.rotors) or 4
 
 
 @dataclass(frozen=True)

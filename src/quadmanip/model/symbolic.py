@@ -53,7 +53,11 @@ class SymbolicBody:
 
 
 def symbolic_bodies(spec: AerialManipulatorSpec, q: ca.SX) -> list[SymbolicBody]:
-    """The quadrotor, each link and the component, placed by q = [p; φ; α] (eqs. 7, 13)."""
+    """The quadrotor, each link and the component, placed by q = [p; φ; α] (eqs. 7, 13).
+
+    A joint's fixed rotation R₀ (URDF's rpy) sits between its origin and its turn:
+    R_link = R_parent R₀ R(a, α) (eq. 13 with R₀ = I in the paper).
+    """
     p = q[0:3]
     rot = sx_rotation_body(q[3], q[4], q[5])
     quad = spec.quadrotor
@@ -61,6 +65,8 @@ def symbolic_bodies(spec: AerialManipulatorSpec, q: ca.SX) -> list[SymbolicBody]
     frame_rot, frame_org = rot, p
     for j, link in enumerate(spec.links):
         frame_org = frame_org + frame_rot @ ca.DM(link.joint.origin)
+        if link.joint.turned:  # URDF's rpy; the identity (every preset) adds nothing
+            frame_rot = frame_rot @ ca.DM(link.joint.rotation)
         frame_rot = frame_rot @ sx_axis_angle(np.array(link.joint.axis), q[6 + j])
         com = frame_org + frame_rot @ ca.DM(link.body.com)
         bodies.append(

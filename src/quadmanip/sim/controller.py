@@ -26,12 +26,13 @@ import numpy as np
 
 from quadmanip.model.spec import AerialManipulatorSpec
 from quadmanip.sim.interface import Command, ControllerMemory, TeamState
+from quadmanip.sim.layout import POSITION
 
 if TYPE_CHECKING:
     from quadmanip.sim.fast.team import FastTeam, Pairs
     from quadmanip.sim.signals import Signals
 
-__all__ = ["CompiledPlant", "TeamController", "substeps"]
+__all__ = ["CompiledPlant", "TeamController", "TeamPlant", "command_of", "substeps"]
 
 
 def substeps(dt: float, plant_dt: float) -> tuple[int, float]:
@@ -100,9 +101,9 @@ class TeamController:
         """The pairs the avoidance term sees at x (as the sampled loop finds them)."""
         from quadmanip.sim.fast.pairs import Pairs
 
-        if self.n_agents < 2 or not np.all(np.isfinite(x[:, 0:3])):
+        if self.n_agents < 2 or not np.all(np.isfinite(x[:, POSITION])):
             return Pairs(np.zeros(0, np.intp), np.zeros(0, np.intp), np.zeros(0))
-        return self.team.pairs(np.ascontiguousarray(x[:, 0:3]))
+        return self.team.pairs(np.ascontiguousarray(x[:, POSITION]))
 
     def _law_memory(self, memory: ControllerMemory) -> np.ndarray | None:
         if not self.memory_size:
@@ -153,20 +154,23 @@ class TeamController:
             sig, law_next, _ = team.law_step(t, x, None, self._par_off, pairs, law_in)
             z_next = z.copy()
         law = np.zeros((self.n_agents, 0)) if law_next is None else np.array(law_next, dtype=float)
-        return _command(sig, ControllerMemory(euler_filter=z_next, law=law))
+        return command_of(sig, ControllerMemory(euler_filter=z_next, law=law))
 
 
-def _command(sig: Signals, memory: ControllerMemory) -> Command:
+def command_of(sig: Signals, memory: ControllerMemory, copy: bool = True) -> Command:
+    """The :class:`Command` of one evaluation's signals (copies of its arrays, or views of
+    them with ``copy`` False, as the sampled loop holds them for one period)."""
     act, ctl = sig.actuation, sig.control
+    conv = np.array if copy else np.asarray
     return Command(
-        thrusts=np.array(act.rotor_thrusts, dtype=float),
-        joint_torques=np.array(act.joint_torques, dtype=float),
-        euler_desired=np.array(ctl.euler_desired, dtype=float),
+        thrusts=conv(act.rotor_thrusts, dtype=float),
+        joint_torques=conv(act.joint_torques, dtype=float),
+        euler_desired=conv(ctl.euler_desired, dtype=float),
         memory_next=memory,
-        generalized_force=np.array(ctl.u, dtype=float),
-        joint_targets=np.array(ctl.joint_targets, dtype=float),
-        saturated=np.array(act.saturated, dtype=bool),
-        joint_saturated=np.array(act.joint_saturated, dtype=bool),
+        generalized_force=conv(ctl.u, dtype=float),
+        joint_targets=conv(ctl.joint_targets, dtype=float),
+        saturated=conv(act.saturated, dtype=bool),
+        joint_saturated=conv(act.joint_saturated, dtype=bool),
     )
 
 
@@ -197,10 +201,36 @@ class CompiledPlant:
     def __repr__(self) -> str:
         return f"CompiledPlant({self.spec.name!r}, plant_dt={self.plant_dt:g})"
 
-    def step(self, state: TeamState, command: Command, dt: float) -> TeamState:
-        """The state ``dt`` seconds on (RK4 sub-steps of dt/⌈dt/plant_dt⌉)."""
+    def step(self, state: TeamState, command: Command, dt: float, t: float = 0.0) -> TeamState:
+        """The state ``dt`` seconds on (RK4 sub-steps of dt/⌈dt/plant_dt⌉; time-invariant,
+        so ``t`` is not used)."""
         if state.n_dof != self.n_dof:
             raise ValueError(f"state has {state.n_dof} coordinates, the robot {self.n_dof}")
         count, h = substeps(float(dt), self.plant_dt)
         x = self._library.rk4(state.as_array(), command.thrusts, command.joint_torques, h, count)
         return TeamState.from_array(x)
+
+
+class TeamPlant:
+    """The plant of a :class:`~quadmanip.sim.fast.team.FastTeam`: its compiled RK4 (the
+    kernels its controller uses) with its fault stages (the wind evaluated at every RK4
+    stage from time ``t``): what ``simulate()``'s sampled loop drives by default."""
+
+    def __init__(self, team: FastTeam, plant_dt: float) -> None:
+        if not plant_dt > 0.0:
+            raise ValueError(f"plant_dt must be > 0, got {plant_dt!r}")
+        self.team = team
+        self.plant_dt = float(plant_dt)
+
+    def __repr__(self) -> str:
+        return f"TeamPlant({self.team.n} agents, plant_dt={self.plant_dt:g})"
+
+    def step(self, state: TeamState, command: Command, dt: float, t: float = 0.0) -> TeamState:
+        """The state ``dt`` seconds after time ``t`` (RK4 sub-steps of dt/⌈dt/plant_dt⌉)."""
+        from quadmanip.sim.signals import Actuation
+
+        count, h = substeps(float(dt), self.plant_dt)
+        act = Actuation(
+            command.thrusts, command.joint_torques, command.saturated, command.joint_saturated
+        )
+        return TeamState.from_array(self.team.plant_step(state.as_array(), act, h, count, t))

@@ -20,6 +20,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from quadmanip.sim.layout import layout_of
+
 __all__ = ["Command", "ControllerMemory", "Plant", "TeamState"]
 
 
@@ -50,15 +52,19 @@ class TeamState:
         return int(self.q.shape[1])
 
     def as_array(self) -> np.ndarray:
-        """[q, q̇] side by side, (n, 2 n_dof), C-contiguous (the compiled kernels' layout)."""
-        return np.ascontiguousarray(np.concatenate([self.q, self.qd], axis=1))
+        """[q, q̇] side by side, (n, 2 n_dof), C-contiguous (the compiled kernels' layout,
+        :class:`quadmanip.sim.layout.StateLayout`)."""
+        layout = layout_of(self.n_dof)
+        x = np.empty((self.n_agents, layout.width))
+        x[:, layout.q], x[:, layout.qd] = self.q, self.qd
+        return x
 
     @classmethod
     def from_array(cls, x: np.ndarray) -> TeamState:
         """The inverse of :meth:`as_array`: x is (n, 2 n_dof)."""
         x = np.asarray(x, dtype=float)
-        k = x.shape[1] // 2
-        return cls(x[:, :k].copy(), x[:, k : 2 * k].copy())
+        layout = layout_of(x.shape[1] // 2)
+        return cls(x[:, layout.q].copy(), x[:, layout.qd].copy())
 
 
 @dataclass(frozen=True)
@@ -102,9 +108,16 @@ class Command:
 class Plant(Protocol):
     """A team's physics: the state ``dt`` seconds on under a held :class:`Command`.
 
-    The built-in one is :class:`quadmanip.sim.controller.CompiledPlant` (the model's
-    compiled RK4, as :func:`quadmanip.simulate` runs it); any object with this ``step``
-    closes the loop with a :class:`~quadmanip.sim.controller.TeamController`.
+    ``t`` is the time at the start of the step (a time-varying plant needs it: the wind
+    stage of ``[faults]``); a plant that does not depend on time ignores it, and the
+    default 0.0 keeps ``step(state, command, dt)`` working. The built-in ones:
+    :class:`quadmanip.sim.controller.CompiledPlant` (the model's compiled RK4),
+    :class:`quadmanip.sim.controller.TeamPlant` (the same with a team's fault stages, the
+    plant :func:`quadmanip.simulate`'s sampled loop drives) and
+    :class:`quadmanip.sim.mujoco_plant.MujocoPlant` (MuJoCo, docs/mujoco.md); any object
+    with this ``step`` closes the loop with a :class:`~quadmanip.sim.controller.TeamController`.
     """
 
-    def step(self, state: TeamState, command: Command, dt: float) -> TeamState: ...
+    def step(self, state: TeamState, command: Command, dt: float, t: float = 0.0) -> TeamState:
+        """The state ``dt`` seconds after ``state`` (at time ``t``) under ``command``."""
+        ...

@@ -2,9 +2,9 @@
 
 ``animate_run(DIR, "mp4")`` reads ``DIR/trajectories.nc`` (written by ``quadmanip run``)
 and writes ``DIR/animation.mp4``. Each robot is drawn in 3-D as in the paper's Figs. 11-12
-(:mod:`quadmanip.analysis.geometry`): the '+' frame with its four rotors, the arm links
-and any carried plate, with the trail of its path, optionally its detection (R) and safe
-(r) spheres, and a clock.
+(:mod:`quadmanip.analysis.geometry`): the airframe with each rotor where its layout puts
+it (the paper's '+', a hexarotor, …), the arm links and any carried plate, with the trail
+of its path, optionally its detection (R) and safe (r) spheres, and a clock.
 
 The package, by idea:
 
@@ -28,36 +28,77 @@ subsampled to :data:`POINTS_TRAIL_POINTS` points. The HTML viewer has its own ru
 
 from __future__ import annotations
 
+import importlib
 import os
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from quadmanip.analysis.animation.draw import DPI, POINTS_TRAIL_POINTS, VideoScene
-from quadmanip.analysis.animation.gif import GIF_COLORS, GIF_FPS, GIF_MAX_MB, gif_delay_cs
-from quadmanip.analysis.animation.options import (
+from quadmanip.analysis.animation.defaults import (
     DEFAULT_FPS,
     DEFAULT_SIZE,
     FORMATS,
-    check_format,
-    check_positive,
-    check_size,
-    default_output,
-    frame_samples,
-    parse_agents,
+    GIF_COLORS,
+    GIF_FPS,
+    GIF_MAX_MB,
 )
-from quadmanip.analysis.animation.run import RunData, open_run, option_run_dir
-from quadmanip.analysis.animation.scene import (
-    POINTS_ABOVE,
-    SceneData,
-    agent_colors,
-    auto_robot_scale,
-    prepare_scene,
-    sane_mask,
-    sane_points,
-    sane_region,
-)
-from quadmanip.analysis.animation.video import default_fps, render_frame, render_video
 from quadmanip.errors import QuadmanipInputError
+
+if TYPE_CHECKING:  # what mypy and editors see; at run time each comes from _LAZY
+    from quadmanip.analysis.animation.draw import DPI, POINTS_TRAIL_POINTS, VideoScene
+    from quadmanip.analysis.animation.gif import gif_delay_cs
+    from quadmanip.analysis.animation.options import (
+        check_format,
+        check_positive,
+        check_size,
+        default_output,
+        frame_samples,
+        parse_agents,
+    )
+    from quadmanip.analysis.animation.run import RunData, open_run, option_run_dir
+    from quadmanip.analysis.animation.scene import (
+        POINTS_ABOVE,
+        SceneData,
+        agent_colors,
+        auto_robot_scale,
+        prepare_scene,
+        sane_mask,
+        sane_points,
+        sane_region,
+    )
+    from quadmanip.analysis.animation.video import default_fps, render_frame, render_video
+
+#: Public name -> its submodule, imported on first access (PEP 562): every one needs NumPy,
+#: which ``quadmanip --help`` (it shows :mod:`.defaults`) should not load.
+_LAZY = {
+    **dict.fromkeys(("DPI", "POINTS_TRAIL_POINTS", "VideoScene"), "draw"),
+    "gif_delay_cs": "gif",
+    **dict.fromkeys(
+        (
+            "check_format",
+            "check_positive",
+            "check_size",
+            "default_output",
+            "frame_samples",
+            "parse_agents",
+        ),
+        "options",
+    ),
+    **dict.fromkeys(("RunData", "open_run", "option_run_dir"), "run"),
+    **dict.fromkeys(
+        (
+            "POINTS_ABOVE",
+            "SceneData",
+            "agent_colors",
+            "auto_robot_scale",
+            "prepare_scene",
+            "sane_mask",
+            "sane_points",
+            "sane_region",
+        ),
+        "scene",
+    ),
+    **dict.fromkeys(("default_fps", "render_frame", "render_video"), "video"),
+}
 
 __all__ = [
     "DEFAULT_FPS",
@@ -94,6 +135,20 @@ __all__ = [
 ]
 
 
+def __getattr__(name: str) -> Any:
+    """Import a public name's submodule on first access and cache the name here."""
+    module = _LAZY.get(name)
+    if module is None:  # a submodule not yet imported, or a typo
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
+
+
 def animate_run(
     run_dir: str | os.PathLike[str],
     fmt: str | None = "mp4",
@@ -101,6 +156,9 @@ def animate_run(
     **options: Any,
 ) -> Path:
     """Write ``run_dir``'s animation as mp4, gif or html (default ``run_dir/animation.FMT``)."""
+    from quadmanip.analysis.animation.options import check_format
+    from quadmanip.analysis.animation.video import render_video
+
     fmt = check_format(fmt, out)
     if fmt == "html":
         from quadmanip.analysis.viewer import write_viewer

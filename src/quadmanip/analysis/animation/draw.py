@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from quadmanip.analysis.animation.scene import SceneData
-from quadmanip.analysis.geometry import Skeleton, rotor_rings, sphere_wireframe
+from quadmanip.analysis.geometry import rotor_rings, sphere_wireframe
 
 DPI = 100
 POINTS_TRAIL_POINTS = 50  # trail points per agent when drawn as dots
@@ -134,8 +134,9 @@ class VideoScene:
                     )
                 )
             self.frames = add(Line3DCollection(empty, colors="k", linewidths=1.6))
+            n_rotors = sk.rotors.shape[-2]
             self.rings = add(
-                Line3DCollection(empty, colors=np.repeat(colors, 4, axis=0), linewidths=1.0)
+                Line3DCollection(empty, colors=np.repeat(colors, n_rotors, axis=0), linewidths=1.0)
             )
         max_trail = POINTS_TRAIL_POINTS if data.skeleton is None else MAX_TRAIL_POINTS
         self.trail_stride = max(1, math.ceil(len(data.times) / max_trail))
@@ -162,9 +163,8 @@ class VideoScene:
         self.links.set_segments(list(sk.links[k]))
         if self.plates is not None and sk.plate is not None:
             self.plates.set_verts(list(sk.plate[k]))
-        rotors = sk.rotors[k]
-        self.frames.set_segments(list(np.concatenate([rotors[:, 0::2], rotors[:, 1::2]])))
-        one = Skeleton(sk.centre[k], sk.ex[k], sk.ey[k], rotors, sk.links[k], None)
+        one = sk.take(k)  # the airframe's segments (the '+': rotor 1 to 3, 2 to 4) and rings
+        self.frames.set_segments(list(one.frame().reshape(-1, 2, 3)))
         rings = rotor_rings(one, d.rotor_radius, RING_POINTS)
         self.rings.set_segments(list(rings.reshape(-1, RING_POINTS + 1, 3)))
 

@@ -23,9 +23,8 @@ from typing import Any
 
 import numpy as np
 
-GIF_FPS = 25  # the default: 40 ms a frame
-GIF_COLORS = 128
-GIF_MAX_MB = 8.0  # the default bound on a gif's size, in MB (10^6 bytes)
+from quadmanip.analysis.animation.defaults import GIF_COLORS, GIF_FPS, GIF_MAX_MB
+
 MIN_DELAY_CS = 2  # browsers slow down shorter delays (0 and 10 ms) to 100 ms
 PROBES = 12  # frame pairs encoded to estimate a gif's size
 

@@ -9,12 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
+from quadmanip.analysis.animation.defaults import DEFAULT_FPS, DEFAULT_SIZE, FORMATS
 from quadmanip.errors import QuadmanipInputError
-
-FORMATS = ("mp4", "gif", "html")
-DEFAULT_FPS = 30  # mp4; a gif's default is GIF_FPS (quadmanip.analysis.animation.gif)
-#: Video sizes without --size (a gif's is bounded by GIF_MAX_MB, quadmanip.analysis.animation.gif).
-DEFAULT_SIZE = {"mp4": (960, 720), "gif": (640, 480)}
 
 __all__ = [
     "DEFAULT_FPS",

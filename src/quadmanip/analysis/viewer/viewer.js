@@ -225,26 +225,64 @@
     ctx.strokeStyle = col;
     ctx.lineWidth = clamp(0.06 * s * ppm, 1.5, 9);
     strokePath(L.nLinks, (i) => pt(L.links + i));
-    const r = [pt(L.rotors), pt(L.rotors + 1), pt(L.rotors + 2), pt(L.rotors + 3)];
+    // The airframe (layout.arms: hub pairs, -1 the centre) and one ring per rotor.
+    const NR = L.nRotors;
+    const r = [];
+    for (let m = 0; m < NR; m++) r.push(pt(L.rotors + m));
+    const end = (k) => (k < 0 ? c : r[k]);
     ctx.strokeStyle = "#111";
     ctx.lineWidth = clamp(0.035 * s * ppm, 1, 5);
-    strokePath(2, (i) => r[i * 2]);
-    strokePath(2, (i) => r[1 + i * 2]);
-    // Rotor rings in the rotor plane: unit body x and y from the hubs.
-    const ex = [r[0][0] - c[0], r[0][1] - c[1], r[0][2] - c[2]];
-    const ey = [r[1][0] - c[0], r[1][1] - c[1], r[1][2] - c[2]];
-    const nx = Math.hypot(ex[0], ex[1], ex[2]) || 1, ny = Math.hypot(ey[0], ey[1], ey[2]) || 1;
-    const rr = s * D.rotorRadius;
-    ctx.strokeStyle = col;
-    ctx.lineWidth = clamp(0.02 * s * ppm, 1, 3);
-    for (let m = 0; m < 4; m++) {
-      const h = r[m];
-      strokePath(RING + 1, (i) => {
-        const u = (rr * ringCos[i]) / nx, v = (rr * ringSin[i]) / ny;
-        return [h[0] + u * ex[0] + v * ey[0], h[1] + u * ex[1] + v * ey[1], h[2] + u * ex[2] + v * ey[2]];
-      });
+    for (const arm of L.arms) strokePath(2, (i) => end(arm[i]));
+    // Each ring in its rotor's disc: the world disc vectors from two hubs' offsets
+    // e_i, e_j and e_i × e_j, by the body coordinates of layout.rotorBasis (viewer.py).
+    const RB = L.rotorBasis;
+    if (RB) {
+      const off = (k) => { const q = at(f, a, L.rotors + k); return [P[q] - c[0], P[q + 1] - c[1], P[q + 2] - c[2]]; };
+      const e1 = off(RB.i), e2 = off(RB.j);
+      const e3 = [e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]];
+      const rr = s * D.rotorRadius;
+      const world = (w, o) => [0, 1, 2].map((d) => rr * (w[o] * e1[d] + w[o + 1] * e2[d] + w[o + 2] * e3[d]));
+      ctx.strokeStyle = col;
+      ctx.lineWidth = clamp(0.02 * s * ppm, 1, 3);
+      for (let m = 0; m < NR; m++) {
+        const h = r[m], u = world(RB.m[m], 0), v = world(RB.m[m], 3);
+        strokePath(RING + 1, (i) => [
+          h[0] + ringCos[i] * u[0] + ringSin[i] * v[0],
+          h[1] + ringCos[i] * u[1] + ringSin[i] * v[1],
+          h[2] + ringCos[i] * u[2] + ringSin[i] * v[2],
+        ]);
+      }
     }
     ctx.lineCap = "butt";
+  }
+
+  // The two closest bodies of different agents (issue 13): a dashed line between their
+  // closest points (red where they overlap), and the HUD names them.
+  function drawClosest(f) {
+    const CB = D.closest;
+    if (!CB || !CB.v || CB.v[f] === null || CB.v[f] === undefined) return "";
+    const i = CB.a[2 * f], j = CB.a[2 * f + 1];
+    if (i < 0 || !S.visible[i] || !S.visible[j]) return "";
+    const s = S.scale, ends = [];
+    for (let m = 0; m < 2; m++) {
+      const o = at(f, m ? j : i, 0), q = 6 * f + 3 * m;
+      const w = [0, 1, 2].map((d) => P[o + d] + s * (CB.p[q + d] - P[o + d]));
+      if (!project(w[0], w[1], w[2], tmp)) return "";
+      ends.push([tmp[0], tmp[1]]);
+    }
+    const hit = CB.v[f] < 0;
+    ctx.strokeStyle = hit ? "#d62728" : "#ff7f0e";
+    ctx.fillStyle = ctx.strokeStyle;
+    ctx.lineWidth = 2;
+    ctx.setLineDash([5, 3]);
+    ctx.beginPath();
+    ctx.moveTo(ends[0][0], ends[0][1]);
+    ctx.lineTo(ends[1][0], ends[1][1]);
+    ctx.stroke();
+    ctx.setLineDash([]);
+    for (const e of ends) ctx.fillRect(e[0] - 3, e[1] - 3, 6, 6);
+    const name = (m) => CB.names[CB.b[2 * f + m]] + " of " + D.agents[m ? j : i];
+    return "   closest bodies: " + name(0) + ", " + name(1) + ": " + CB.v[f].toFixed(3) + " m" + (hit ? " (overlap)" : "");
   }
 
   function drawDots(f) {
@@ -292,7 +330,8 @@
       order.sort((p, q) => q[0] - p[0]); // far first
       for (const [depth, a] of order) drawRobot(f, a, depth);
     }
-    $("hud").textContent = "t = " + times[f].toFixed(2) + " s" + (D.status && D.status !== "completed" ? "   (" + D.status + ")" : "");
+    const near = D.mode === "points" ? "" : drawClosest(f);
+    $("hud").textContent = "t = " + times[f].toFixed(2) + " s" + (D.status && D.status !== "completed" ? "   (" + D.status + ")" : "") + near;
     $("clock").textContent = "t = " + times[f].toFixed(2) + " s";
     drawPlot();
     S.draws += 1;
