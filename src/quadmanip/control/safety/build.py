@@ -3,26 +3,35 @@
 :func:`make_filter` is the one place that turns ``avoidance.kind`` and its options into a
 :class:`~.protocol.SafetyFilter`, for the scenario checks and the fast path alike. The
 registered name stands for a factory (usually the class) called with keyword arguments:
-``detection_radius`` and ``safe_distance`` (the ``[avoidance]`` fields) if it takes them,
-and everything in ``[avoidance.options]``.
+``detection_radius`` and ``safe_distance`` (the ``[avoidance]`` fields) and ``offsets``
+(the agents' δ, (n, 3)) if it takes them, and everything in ``[avoidance.options]``.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 from quadmanip import registry
+from quadmanip.control.safety.agent import AgentFilter
 from quadmanip.control.safety.protocol import SafetyFilter
 from quadmanip.errors import QuadmanipInputError
 
 __all__ = ["FIELDS", "REFERENCE_FILTERS", "make_filter", "parameters", "reference_path_obstacle"]
 
-#: Options that are fields of ``[avoidance]`` itself; the rest come from its ``options``.
-FIELDS = ("detection_radius", "safe_distance")
+#: Options that are fields of ``[avoidance]`` itself (or, ``offsets``, the agents' δ);
+#: the rest come from its ``options``.
+FIELDS = ("detection_radius", "safe_distance", "offsets")
 #: The filters the numpy test oracle implements (tests/oracle, on control.avoidance).
 REFERENCE_FILTERS = ("apf",)
+
+
+@runtime_checkable
+class _Sensing(Protocol):
+    """What both kinds of filter have: the radius they sense within."""
+
+    radius: float
 
 
 def parameters(name: str) -> dict[str, bool]:
@@ -35,8 +44,10 @@ def make_filter(
     detection_radius: float,
     safe_distance: float,
     options: Mapping[str, Any] | None = None,
-) -> SafetyFilter:
-    """The safety filter registered as ``name``, built from the options it takes.
+    offsets: Any = None,
+) -> SafetyFilter | AgentFilter:
+    """The safety filter registered as ``name``, built from the options it takes: a
+    pairwise force (:class:`SafetyFilter`) or a per-agent filter (:class:`AgentFilter`).
 
     An option it does not take, one it needs and is not given, a failing factory or an
     answer that is no :class:`SafetyFilter` is one line naming ``avoidance.<field>``.
@@ -46,7 +57,14 @@ def make_filter(
     for key, value in (("detection_radius", detection_radius), ("safe_distance", safe_distance)):
         if key in params:
             kwargs[key] = value
+    if "offsets" in params and offsets is not None:  # the agents' formation offsets δ
+        kwargs["offsets"] = offsets
     for key, value in (options or {}).items():
+        if key == "offsets":
+            raise QuadmanipInputError(
+                "avoidance.options.offsets: a filter's offsets are the agents' own "
+                "([[agents]] offset); remove it from options"
+            )
         if key in FIELDS:
             raise QuadmanipInputError(
                 f"avoidance.options.{key}: {key} is a field of [avoidance] itself; write "
@@ -70,10 +88,18 @@ def make_filter(
         kwargs,
         field="avoidance.kind",
         noun="safety filter",
-        protocol=SafetyFilter,
-        members=("radius", "reads_velocity", "pair_force", "pair_jacobian"),
-        hint="subclass quadmanip.control.safety.PairFilter",
+        protocol=_Sensing,
+        members=("radius",),
+        hint="subclass quadmanip.control.safety.PairFilter (or AgentFilterBase)",
     )
+    if not isinstance(flt, (SafetyFilter, AgentFilter)):
+        pair = ("reads_velocity", "pair_force", "pair_jacobian")
+        missing = [m for m in pair if not hasattr(flt, m)]
+        raise QuadmanipInputError(
+            f"avoidance.kind: the {name!r} safety filter is neither a SafetyFilter (it has "
+            f"no {', '.join(missing)}) nor an AgentFilter (it has no agent_correction); "
+            "subclass quadmanip.control.safety.PairFilter or AgentFilterBase"
+        )
     radius = getattr(flt, "radius", None)
     if (
         isinstance(radius, bool)

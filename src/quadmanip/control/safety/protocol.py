@@ -35,13 +35,17 @@ import numpy as np
 __all__ = ["PairFilter", "PairView", "SafetyFilter", "numeric_pair_jacobian", "pair_view"]
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True, eq=False)
 class PairView:
     """What the agents of each sensed pair know of each other at time ``t``.
 
     ``i``, ``j`` (P,): the pair's agents, i < j; ``diff`` (P, 3) = p_i − p_j and ``d2``
     (P,) = ‖p_i − p_j‖² (their own position estimates, m); ``dv`` (P, 3) = v_i − v_j
     (m/s) for a filter that reads velocities (None otherwise); ``n`` the team's size.
+    Read-only by contract: the simulator builds one per evaluation (tens of thousands
+    per run, so a plain slotted class, not a frozen one, whose ``__init__`` costs five
+    times as much) and hands the same view to ``pair_force`` and ``pair_jacobian``; a
+    filter that needs other values makes its own (``dataclasses.replace``).
     """
 
     t: float
