@@ -38,7 +38,18 @@ def test_the_builtins_are_registered_topologies() -> None:
         assert (a != a.T).nnz == 0 and a.diagonal().max() == 0.0
     assert parameters("k_nearest") == {"weight": True, "k": True}
     assert parameters("star") == {"weight": True, "center": False}
-    assert parameters("custom") == {"adjacency": True}
+    assert parameters("custom") == {"adjacency": True, "directed": False}
+
+
+def test_a_custom_adjacency_may_be_directed() -> None:
+    one_way = [[0, 0, 0], [1, 0, 0], [0, 1, 0]]  # 1 hears 0, 2 hears 1
+    with pytest.raises(Exception, match="or set graph.directed = true"):
+        make_topology("custom", adjacency=one_way)
+    topology = make_topology("custom", adjacency=one_way, directed=True)
+    a = adjacency_of(topology, np.zeros((3, 3)), "custom")
+    assert topology.directed and a[1, 0] == 1.0 and a[0, 1] == 0.0
+    with pytest.raises(Exception, match="graph.directed: is given but topology = 'ring'"):
+        make_topology("ring", 0.5, directed=True)
 
 
 @pytest.mark.parametrize(

@@ -30,7 +30,7 @@ __all__ = [
 ]
 
 #: Options that are fields of ``[graph]`` itself; the rest come from ``[graph.options]``.
-FIELDS = ("weight", "k", "adjacency")
+FIELDS = ("weight", "k", "adjacency", "directed")
 
 
 class GraphSettings(Protocol):
@@ -46,6 +46,8 @@ class GraphSettings(Protocol):
     def adjacency(self) -> Any: ...
     @property
     def options(self) -> Mapping[str, Any]: ...
+    @property
+    def directed(self) -> bool: ...
 
 
 def parameters(name: str) -> dict[str, bool]:
@@ -65,15 +67,17 @@ def make_topology(
     k: int | None = None,
     adjacency: Any = None,
     options: Mapping[str, Any] | None = None,
+    directed: bool = False,
 ) -> Topology:
     """The topology registered as ``name``, built from the options it takes.
 
-    ``weight`` goes to those that take one (not "custom"); ``k`` and ``adjacency`` are
-    passed when given, ``options`` always. An option it does not take, or one it needs
-    and is not given, is one line naming ``graph.<option>``.
+    ``weight`` goes to those that take one (not "custom"); ``k``, ``adjacency`` and
+    ``directed`` (when true) are passed when given, ``options`` always. An option it
+    does not take, or one it needs and is not given, is one line naming
+    ``graph.<option>``.
     """
     params = parameters(name)
-    given: dict[str, Any] = {"k": k, "adjacency": adjacency}
+    given: dict[str, Any] = {"k": k, "adjacency": adjacency, "directed": directed or None}
     kwargs = {key: value for key, value in given.items() if value is not None}
     if weight is not None and "weight" in params:
         kwargs["weight"] = weight
@@ -122,7 +126,12 @@ def make_topology(
 def from_settings(cfg: GraphSettings) -> Topology:
     """:func:`make_topology` of a scenario's ``[graph]``."""
     return make_topology(
-        cfg.topology, cfg.weight, k=cfg.k, adjacency=cfg.adjacency, options=cfg.options
+        cfg.topology,
+        cfg.weight,
+        k=cfg.k,
+        adjacency=cfg.adjacency,
+        options=cfg.options,
+        directed=bool(getattr(cfg, "directed", False)),
     )
 
 

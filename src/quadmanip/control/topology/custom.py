@@ -92,7 +92,8 @@ def validated(
             i, j = int(diff.row[over][order]), int(diff.col[over][order])
             raise QuadmanipInputError(
                 f"{name}: {subject}must be symmetric (undirected graph); entry ({i}, {j}) is "
-                f"{_fmt(a[i, j])} but ({j}, {i}) is {_fmt(a[j, i])}; make a_ij = a_ji"
+                f"{_fmt(a[i, j])} but ({j}, {i}) is {_fmt(a[j, i])}; make a_ij = a_ji, or set "
+                "graph.directed = true (a_ij > 0: agent i hears agent j)"
             )
         a = ((a + a.T) * 0.5).tocsr()  # remove round-off asymmetry below tolerance
         a.eliminate_zeros()
@@ -102,13 +103,16 @@ def validated(
 
 @register("topology", "custom")
 class Custom(StaticTopology):
-    """The scenario's ``graph.adjacency``: n x n weights, symmetric (``weight`` unused)."""
+    """The scenario's ``graph.adjacency``: n x n weights (``weight`` unused), symmetric
+    unless ``directed`` (``graph.directed = true``: a_ij > 0 means agent i hears agent j)."""
 
-    def __init__(self, adjacency: object) -> None:
-        self.matrix = validated(adjacency)
+    def __init__(self, adjacency: object, directed: bool = False) -> None:
+        self.directed = bool(directed)
+        self.matrix = validated(adjacency, symmetric=not self.directed)
 
     def __repr__(self) -> str:
-        return f"Custom(n={self.matrix.shape[0]}, edges={self.matrix.nnz // 2})"
+        edges = self.matrix.nnz if self.directed else self.matrix.nnz // 2
+        return f"Custom(n={self.matrix.shape[0]}, edges={edges}, directed={self.directed})"
 
     def adjacency(self, positions: np.ndarray) -> sp.csr_matrix:
         a, n = self.matrix, len(positions)

@@ -6,7 +6,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.spatial import cKDTree
 
 from quadmanip.control.topology.protocol import StaticTopology, check_weight, from_edges
 from quadmanip.errors import QuadmanipInputError
@@ -35,6 +34,8 @@ class KNearest(StaticTopology):
                 f"graph.k: must be an integer in [1, {n - 1}] (1 to n - 1 neighbours), got {k!r}"
             )
         k = int(k)
+        from scipy.spatial import cKDTree  # here: scipy.spatial costs ~0.1 s to import
+
         _, found = cKDTree(p).query(p, k=k + 1)
         nearest = np.asarray(found).reshape(n, k + 1)
         keep = nearest != np.arange(n)[:, None]
