@@ -2,7 +2,7 @@
 
 ``write_run`` produces, in ``out_dir``::
 
-    trajectories.nc   every logged time series (quadmanip.io.results.to_dataset)
+    trajectories.nc   every logged time series (quadmanip.io.results.write_netcdf)
     figures/*.png     the run's figures, named by content (quadmanip.analysis.figures)
     summary.json      quadmanip.analysis.metrics.summarize, written last
 
@@ -27,8 +27,7 @@ from quadmanip.io.results import (
     atomic_output,
     atomic_write_text,
     check_out_dir,
-    netcdf_engine,
-    to_dataset,
+    write_netcdf,
 )
 
 #: Teams larger than this get no figures (they plot every agent and every pair).
@@ -42,11 +41,14 @@ def write_run(
     out_dir: str | os.PathLike[str],
     overwrite: bool = False,
     figures: bool = True,
+    figure_workers: Any = None,
 ) -> dict[str, Path]:
     """Write summary.json, trajectories.nc and (``figures``) figures/*.png into ``out_dir``.
 
     Returns the paths written: "summary", "trajectories", and with figures "figures" (the
     folder) and one entry per figure by file stem (e.g. "trajectory", "thrusts").
+    ``figure_workers``: a :class:`~quadmanip.analysis.figure_workers.FigureWorkers` to draw
+    the figures in (started before the run); None draws them here, one by one.
     """
     from quadmanip.analysis.metrics import summarize
 
@@ -54,7 +56,6 @@ def write_run(
     summary = summarize(result)  # before anything is written: a bad result writes nothing
     extra = getattr(result, "extra", None)
     stream = extra.get("stream") if isinstance(extra, dict) else None
-    dataset = None if stream is not None else to_dataset(result)
     out.mkdir(parents=True, exist_ok=True)
     written: dict[str, Path] = {}
 
@@ -62,9 +63,8 @@ def write_run(
     if stream is not None:  # streamed during the run (quadmanip.io.stream): finish that file
         stream.finalize(result, trajectories)
     else:
-        assert dataset is not None
         with atomic_output(trajectories) as tmp:
-            dataset.to_netcdf(tmp, engine=netcdf_engine())
+            write_netcdf(result, tmp)
     written["trajectories"] = trajectories
 
     if figures and result.n_agents > FIGURES_MAX_AGENTS:
@@ -85,7 +85,7 @@ def write_run(
         )
 
         fig_dir = out / FIGURES_DIR
-        paths = paper_figures(result, fig_dir)
+        paths = paper_figures(result, fig_dir, workers=figure_workers)
         made = {path.name for path in paths}
         # An overwritten run may have had more figures, or an earlier version's names.
         for stale in FIGURE_NAMES + LEGACY_FIGURE_NAMES:

@@ -12,21 +12,25 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Callable
+from functools import partial
 from itertools import combinations
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.ticker import MaxNLocator
 
+from quadmanip.analysis.clearance_figure import clearance_figure
 from quadmanip.analysis.figure_style import (
     DPI,
     MAX_LEGEND_AGENTS,
     agent_handles,
     legend_row,
     new_figure,
+    save_png,
     series_colors,
 )
 from quadmanip.analysis.geometry import (
@@ -38,6 +42,11 @@ from quadmanip.analysis.geometry import (
     scenario_get,
     skeleton,
 )
+from quadmanip.analysis.tracking import reference_at
+from quadmanip.analysis.tracking_figure import tracking_figure
+
+if TYPE_CHECKING:
+    from quadmanip.analysis.figure_workers import FigureWorkers
 
 MAX_LEGEND_PAIRS = 10
 MAX_THRUST_PANELS = 16
@@ -52,6 +61,8 @@ TITLE_WRAP = 64  # characters: a longer title puts the run's name on a second li
 FIGURES = {
     "trajectory": "trajectory.png",
     "distances": "distances.png",
+    "clearance": "clearance.png",
+    "tracking": "tracking.png",
     "positions": "positions.png",
     "euler": "euler.png",
     "joints": "joints.png",
@@ -106,6 +117,7 @@ __all__ = [
     "LEGACY_FIGURE_NAMES",
     "MAX_LEGEND_AGENTS",
     "PAPER_FIGURES",
+    "figure_jobs",
     "figure_title",
     "paper_figures",
     "robot_for",
@@ -121,17 +133,11 @@ def _has_component(result: Any) -> bool:
 
 
 def _save(fig: Figure, path: Path, tight: bool = False) -> Path:
-    """Save as PNG through a temporary file in the same folder, then os.replace.
+    """Save as PNG (:func:`~quadmanip.analysis.figure_style.save_png`: atomic, one render).
 
     ``tight`` crops the empty margin that a 3-D axes leaves around its box.
     """
-    from quadmanip.io.results import atomic_output
-
-    extra: dict[str, Any] = {"bbox_inches": "tight", "pad_inches": 0.15} if tight else {}
-    with atomic_output(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=DPI, **extra)
-    fig.clear()
-    return path
+    return save_png(fig, path, tight=tight)
 
 
 def figure_title(scenario: Any, what: str, content: str) -> str:
@@ -265,6 +271,26 @@ def thrust_zoom(thrusts: np.ndarray) -> tuple[float, float] | None:
     return lo, hi
 
 
+#: The rotors' colours in the thrust plot, F1 first (the '+' quadrotor's four as before).
+ROTOR_COLORS = (
+    "tab:blue",
+    "tab:orange",
+    "tab:green",
+    "tab:red",
+    "tab:purple",
+    "tab:brown",
+    "tab:pink",
+    "tab:gray",
+    "tab:olive",
+    "tab:cyan",
+)
+
+
+def rotor_colors(n: int) -> list[Any]:
+    """One colour per rotor of an ``n``-rotor robot, none repeated (then turbo past 10)."""
+    return list(ROTOR_COLORS[:n]) if n <= len(ROTOR_COLORS) else series_colors(n)
+
+
 def _fig_thrusts(result: Any, path: Path, title: str) -> Path:
     t = np.asarray(result.time, dtype=float)
     f = np.asarray(result.rotor_thrusts, dtype=float)
@@ -276,7 +302,7 @@ def _fig_thrusts(result: Any, path: Path, title: str) -> Path:
     heights = [1.0, 1.8] * nrows if zoom else [1.0] * nrows
     fig = new_figure(3.8 * ncols, 1.4 + (3.4 if zoom else 2.4) * nrows)
     grid = fig.add_gridspec(rows, ncols, height_ratios=heights)
-    rotor_colors = ["tab:blue", "tab:orange", "tab:green", "tab:red"]
+    colors = rotor_colors(f.shape[2])
     full_axes: list[Any] = []
     zoom_axes: list[Any] = []
     first: Any = None
@@ -296,7 +322,7 @@ def _fig_thrusts(result: Any, path: Path, title: str) -> Path:
             ax.axhspan(*zoom, color="0.85", zorder=0)  # where the zoom below looks
         for pax in panels:
             for m in range(f.shape[2]):
-                pax.plot(t, f[:, i, m], color=rotor_colors[m % 4], lw=1.1)
+                pax.plot(t, f[:, i, m], color=colors[m], lw=1.1)
             pax.grid(True, alpha=0.3)
         ax.set_title(f"agent {i + 1}", fontsize="medium")
         if c == 0:
@@ -317,8 +343,7 @@ def _fig_thrusts(result: Any, path: Path, title: str) -> Path:
     if zoom is not None and zoom_axes:
         zoom_axes[0].set_ylim(*zoom)
     handles = [
-        Line2D([], [], color=rotor_colors[m % 4], lw=1.2, label=f"F{m + 1}")
-        for m in range(f.shape[2])
+        Line2D([], [], color=colors[m], lw=1.2, label=f"F{m + 1}") for m in range(f.shape[2])
     ]
     if zoom:
         lo_p, hi_p = ZOOM_PERCENTILES
@@ -340,7 +365,7 @@ def robot_for(result: Any) -> Any:
 
 
 def snapshot_3d(result: Any, k: int, path: Path, title: str, robot: Any = None) -> Path:
-    """Every robot at logged sample ``k``: '+' frame with rotors, links, plate (Figs. 11-12)."""
+    """Every robot at logged sample ``k``: airframe with rotors, links, plate (Figs. 11-12)."""
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
     robot = robot if robot is not None else robot_for(result)
@@ -355,8 +380,8 @@ def snapshot_3d(result: Any, k: int, path: Path, title: str, robot: Any = None) 
     pts = [sk.rotors.reshape(-1, 3), rings.reshape(-1, 3), sk.links.reshape(-1, 3)]
     for i in range(n):
         col = colors[i]
-        for a, b in ((0, 2), (1, 3)):  # the '+' frame: rotor 1 to 3 and 2 to 4
-            ax.plot(*np.stack([sk.rotors[i, a], sk.rotors[i, b]]).T, color="k", lw=2.0)
+        for segment in sk.frame()[i]:  # the airframe (the '+': rotor 1 to 3 and 2 to 4)
+            ax.plot(*segment.T, color="k", lw=2.0)
         for ring in rings[i]:
             ax.plot(*ring.T, color=col, lw=1.0)
         ax.scatter(*sk.centre[i], color=col, s=18)
@@ -389,87 +414,83 @@ def snapshot_3d(result: Any, k: int, path: Path, title: str, robot: Any = None) 
 
 
 # ----------------------------------------------------------------- all of them
-def paper_figures(result: Any, out_dir: str | os.PathLike[str]) -> list[Path]:
-    """Draw the run's figures (:data:`FIGURES`) into ``out_dir``; return the paths.
+def figure_jobs(result: Any, out: Path) -> dict[str, Callable[[], Path]]:
+    """The run's figures (:data:`FIGURES`), by content, each as a call that draws it into
+    ``out`` and returns its path; in drawing order. A new figure is one entry here.
 
     The 3-D snapshots at the first and last sample are drawn for robots that carry a
     component (as the paper's Example 2); the pair distances need two agents.
     """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     t = np.asarray(result.time, dtype=float)
     if t.size == 0:
-        return []
+        return {}
     n = result.n_agents
-    paths = [_fig_trajectory(result, out / FIGURES["trajectory"])]
-    if n >= 2:
-        paths.append(_fig_distances(result, out / FIGURES["distances"]))
-    paths.append(
-        _stacked(
-            result,
-            out / FIGURES["positions"],
-            np.asarray(result.positions, dtype=float),
-            ["x [m]", "y [m]", "z [m]"],
-            _title(result, "Positions of the quadrotors", "positions"),
-        )
-    )
-    paths.append(
-        _stacked(
-            result,
-            out / FIGURES["euler"],
-            np.degrees(np.asarray(result.euler, dtype=float)),
-            ["roll φ [deg]", "pitch θ [deg]", "yaw ψ [deg]"],
-            _title(result, "Euler angles", "euler"),
-        )
-    )
     joints = np.asarray(result.joints, dtype=float)
     p = joints.shape[-1]
-    paths.append(
-        _stacked(
-            result,
-            out / FIGURES["joints"],
-            joints,
-            [f"α{j + 1} [rad]" for j in range(p)],
-            _title(result, "Joint angles", "joints"),
-            dashed=np.asarray(result.joint_targets, dtype=float).reshape(joints.shape),
-            dashed_label="α_d (target)",
-        )
+    jobs: dict[str, Callable[[], Path]] = {}
+    jobs["trajectory"] = lambda: _fig_trajectory(result, out / FIGURES["trajectory"])
+    if n >= 2:
+        jobs["distances"] = lambda: _fig_distances(result, out / FIGURES["distances"])
+        jobs["clearance"] = partial(clearance_figure, result, out / FIGURES["clearance"])
+    if reference_at(result) is not None:  # a run with a [reference] (issue 14)
+        title = _title(result, "Formation tracking", "tracking")
+        jobs["tracking"] = partial(tracking_figure, result, out / FIGURES["tracking"], title)
+    jobs["positions"] = lambda: _stacked(
+        result,
+        out / FIGURES["positions"],
+        np.asarray(result.positions, dtype=float),
+        ["x [m]", "y [m]", "z [m]"],
+        _title(result, "Positions of the quadrotors", "positions"),
     )
-    paths.append(
-        _stacked(
-            result,
-            out / FIGURES["torques"],
-            np.asarray(result.joint_torques, dtype=float).reshape(joints.shape),
-            [f"u_α{j + 1} [N·m]" for j in range(p)],
-            _title(result, "Joint torques", "torques"),
-        )
+    jobs["euler"] = lambda: _stacked(
+        result,
+        out / FIGURES["euler"],
+        np.degrees(np.asarray(result.euler, dtype=float)),
+        ["roll φ [deg]", "pitch θ [deg]", "yaw ψ [deg]"],
+        _title(result, "Euler angles", "euler"),
     )
-    paths.append(
-        _fig_thrusts(
-            result,
-            out / FIGURES["thrusts"],
-            _title(result, "Rotor thrusts", "thrusts"),
-        )
+    jobs["joints"] = lambda: _stacked(
+        result,
+        out / FIGURES["joints"],
+        joints,
+        [f"α{j + 1} [rad]" for j in range(p)],
+        _title(result, "Joint angles", "joints"),
+        dashed=np.asarray(result.joint_targets, dtype=float).reshape(joints.shape),
+        dashed_label="α_d (target)",
+    )
+    jobs["torques"] = lambda: _stacked(
+        result,
+        out / FIGURES["torques"],
+        np.asarray(result.joint_torques, dtype=float).reshape(joints.shape),
+        [f"u_α{j + 1} [N·m]" for j in range(p)],
+        _title(result, "Joint torques", "torques"),
+    )
+    jobs["thrusts"] = lambda: _fig_thrusts(
+        result, out / FIGURES["thrusts"], _title(result, "Rotor thrusts", "thrusts")
     )
     if _has_component(result):
         robot = robot_for(result)
         if robot.n_dof == np.asarray(result.q).shape[-1]:
-            paths.append(
-                snapshot_3d(
-                    result,
-                    0,
-                    out / FIGURES["start_3d"],
-                    _title(result, f"The robots at t = {t[0]:g} s", "start_3d"),
-                    robot,
-                )
-            )
-            paths.append(
-                snapshot_3d(
-                    result,
-                    t.size - 1,
-                    out / FIGURES["end_3d"],
-                    _title(result, f"The robots at t = {t[-1]:g} s", "end_3d"),
-                    robot,
-                )
-            )
-    return paths
+            for content, k in (("start_3d", 0), ("end_3d", t.size - 1)):
+                title = _title(result, f"The robots at t = {t[k]:g} s", content)
+                path = out / FIGURES[content]
+                jobs[content] = partial(snapshot_3d, result, k, path, title, robot)
+    return jobs
+
+
+def paper_figures(
+    result: Any, out_dir: str | os.PathLike[str], workers: FigureWorkers | None = None
+) -> list[Path]:
+    """Draw the run's figures (:func:`figure_jobs`) into ``out_dir``; return the paths.
+
+    With ``workers`` (:class:`~quadmanip.analysis.figure_workers.FigureWorkers`, started
+    before the run) the figures are drawn in its processes, at once; else one by one here.
+    The files are the same either way.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    jobs = figure_jobs(result, out)
+    if workers is None or not workers.parallel or len(jobs) < 2:
+        return [job() for job in jobs.values()]
+    drawn = workers.draw(result, out, list(jobs))
+    return [drawn[content] for content in jobs]

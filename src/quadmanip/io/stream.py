@@ -3,7 +3,7 @@
 A :class:`TrajectoryStream` is handed to :func:`quadmanip.simulate` (``sink=``). The
 simulator gives it the logged samples chunk by chunk, each chunk as a partial
 :class:`~quadmanip.sim.result.Result`; the first one creates the NetCDF file through
-:func:`quadmanip.io.results.to_dataset` (so the variables, dims and attributes are those
+:func:`quadmanip.io.results.write_netcdf` (so the variables, dims and attributes are those
 of an in-memory run) with ``time`` unlimited, and every later one is appended with
 h5netcdf. The simulator then keeps only one chunk in memory, however long the run.
 
@@ -89,23 +89,24 @@ class TrajectoryStream:
 
     def append(self, chunk: Any) -> None:
         """Add the samples of ``chunk`` (a partial Result) to the file."""
-        from quadmanip.io.results import netcdf_engine, to_dataset
+        from quadmanip.io.results import dataset_parts, write_netcdf
 
-        ds = to_dataset(chunk)
-        count = int(ds.sizes["time"])
+        count = len(np.asarray(chunk.time))
         if count == 0:
             return
         if self.samples == 0:
-            ds.to_netcdf(self.path, engine=netcdf_engine(), unlimited_dims=["time"])
+            write_netcdf(chunk, self.path, unlimited_time=True)
         else:
             import h5netcdf
 
+            coords, data, _ = dataset_parts(chunk)
+            variables = {**coords, **data}
             with h5netcdf.File(self.path, "a") as handle:
                 start = self.samples
                 handle.resize_dimension("time", start + count)
                 for name in TIME_VARIABLES:
-                    if name in ds.variables and name in handle.variables:
-                        values = ds[name].values
+                    if name in variables and name in handle.variables:
+                        values = np.asarray(variables[name][1])
                         if values.dtype == bool:
                             values = values.astype(np.int8)
                         handle.variables[name][start : start + count] = values
@@ -127,11 +128,10 @@ class TrajectoryStream:
         """Write the run's final attributes and move the file onto ``target`` atomically."""
         import h5netcdf
 
-        from quadmanip.io.results import to_dataset
+        from quadmanip.io.results import dataset_parts
 
-        # the attributes of a zero-length view of the finished run are its final ones
-        head = _head(result)
-        attrs = to_dataset(head).attrs
+        # the attributes of a one-sample view of the finished run are its final ones
+        attrs = dataset_parts(_head(result))[2]
         with h5netcdf.File(self.path, "a") as handle:
             for key, value in attrs.items():
                 handle.attrs[key] = value

@@ -15,7 +15,7 @@ import numpy as np
 class Event:
     """Something that happened during a run (a collision, a flip, a divergence, …)."""
 
-    kind: str  # "collision" | "flipped" | "diverged" | "interrupted" | "error"
+    kind: str  # "collision" | "flipped" | "diverged" | "unphysical" | "interrupted" | "error"
     time: float
     agents: tuple[int, ...] = ()
     message: str = ""
@@ -25,8 +25,8 @@ class Event:
 class Result:
     """The log of one run of :func:`quadmanip.simulate`.
 
-    ``status`` is "completed", "collision", "flipped", "diverged", "interrupted" or
-    "error"; a run that stopped early keeps everything logged up to the stop.
+    ``status`` is "completed", "collision", "flipped", "diverged", "unphysical",
+    "interrupted" or "error"; a run that stopped early keeps everything logged up to the stop.
     """
 
     time: np.ndarray  # (T,)

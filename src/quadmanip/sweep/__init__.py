@@ -13,7 +13,10 @@ Dask, pandas and pyarrow are the ``sweep`` extra (``pip install quadmanip[sweep]
 are imported only when a sweep runs.
 """
 
-from quadmanip.sweep.spec import Axis, RunSpec, SweepSpec, load_sweep, parse_sweep
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # imported on first use: `quadmanip --help` must not load the scenario layer
+    from quadmanip.sweep.spec import Axis, RunSpec, SweepSpec, load_sweep, parse_sweep
 
 __all__ = [
     "Axis",
@@ -32,6 +35,10 @@ def __getattr__(name: str) -> object:  # lazy: no Dask/pandas import for the spe
         from quadmanip.sweep import execute
 
         return getattr(execute, name)
+    if name in ("Axis", "RunSpec", "SweepSpec", "load_sweep", "parse_sweep"):
+        from quadmanip.sweep import spec
+
+        return getattr(spec, name)
     if name == "sweep_plot":
         from quadmanip.sweep.plot import sweep_plot
 

@@ -132,6 +132,15 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         for status, n in outcome.counts.items()
         if status in (*FAILED_STATUSES, "timeout", "stalled")
     )
+    unphysical = outcome.counts.get("unphysical", 0)
+    if unphysical:
+        from quadmanip.sim.monitor import TIME_SCALE_FLOOR
+
+        print(
+            f"  {unphysical} run(s) unphysical (the closed loop's time scale fell below "
+            f"{TIME_SCALE_FLOOR * 1e6:g} µs): the 'message' column names the agent and what "
+            "its controller commanded"
+        )
     if failed:
         print(
             f"  {failed} run(s) failed, stalled or timed out: see the 'message' column",

@@ -7,6 +7,8 @@ metric is defined). Cells and points where runs did not complete say how they en
 
 The metric ``status`` is categorical: each cell shows the most common status of its runs
 (and the fraction that completed); in a line plot it is the fraction of completed runs.
+A heatmap cell whose runs did not complete names the physical reason under the status
+(``table.STATUS_REASONS``: "flipped" / "tilt ≥ 85°", "unphysical" / "time scale < 10 µs", …).
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from quadmanip.errors import QuadmanipInputError
 from quadmanip.io.results import check_out_file
 from quadmanip.sweep.folder import MANIFEST_NAME
 from quadmanip.sweep.spec import RESERVED_COLUMNS
-from quadmanip.sweep.table import read_table
+from quadmanip.sweep.table import STATUS_REASONS, read_table, status_label
 
 __all__ = ["STATUS_COLOURS", "sweep_plot"]
 
@@ -34,6 +36,7 @@ STATUS_COLOURS = {
     "collision": "#c62828",
     "flipped": "#ef6c00",
     "diverged": "#6a1b9a",
+    "unphysical": "#ad1457",
     "interrupted": "#1565c0",
     "stalled": "#795548",
     "timeout": "#8d6e63",
@@ -41,6 +44,11 @@ STATUS_COLOURS = {
     "error": "#212121",
 }
 _META = set(RESERVED_COLUMNS)
+
+
+def _legend_label(status: str) -> str:
+    reason = STATUS_REASONS.get(status, "")
+    return f"{status}: {reason}" if reason else status
 
 
 def _swept_groups(out: Path, frame: Any) -> list[list[str]]:
@@ -220,10 +228,13 @@ def _heatmap(frame: Any, x: str, y: str, metric: str, title: str) -> Any:
                     continue
                 statuses = frame[(frame[x] == xs[j]) & (frame[y] == ys[i])]["status"]
                 done = int((statuses == "completed").sum())
-                text = status_cells[i][j] + (f"\n{done}/{runs[i, j]}" if runs[i, j] > 1 else "")
+                text = status_label(status_cells[i][j])
+                text += f"\n{done}/{runs[i, j]}" if runs[i, j] > 1 else ""
                 ax.text(j, i, text, ha="center", va="center", color="white", fontsize=8)
         ax.legend(
-            handles=[Patch(color=STATUS_COLOURS.get(s, "#607d8b"), label=s) for s in names],
+            handles=[
+                Patch(color=STATUS_COLOURS.get(s, "#607d8b"), label=_legend_label(s)) for s in names
+            ],
             loc="upper left",
             bbox_to_anchor=(1.01, 1.0),
             fontsize=8,
@@ -251,10 +262,12 @@ def _heatmap(frame: Any, x: str, y: str, metric: str, title: str) -> Any:
                     continue
                 value = grid[i, j]
                 lines = [] if not math.isfinite(value) else [f"{value:.3g}"]
+                worst = notes[i][j].split()[-1] if notes[i][j] else ""
                 if notes[i][j]:
                     lines.append(notes[i][j])
+                    if STATUS_REASONS.get(worst):
+                        lines.append(STATUS_REASONS[worst])
                 if not math.isfinite(value):
-                    worst = notes[i][j].split()[-1] if notes[i][j] else ""
                     if worst:  # a cell without a value, coloured by how its runs ended
                         failed.add(worst)
                         ax.add_patch(
@@ -283,7 +296,7 @@ def _heatmap(frame: Any, x: str, y: str, metric: str, title: str) -> Any:
                     color="white" if dark else "black",
                 )
         handles = [
-            Patch(color=STATUS_COLOURS.get(s, "#607d8b"), alpha=0.45, label=s)
+            Patch(color=STATUS_COLOURS.get(s, "#607d8b"), alpha=0.45, label=_legend_label(s))
             for s in [*STATUS_COLOURS, *sorted(failed)]
             if s in failed
         ]

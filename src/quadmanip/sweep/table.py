@@ -14,17 +14,20 @@ from pathlib import Path
 from typing import Any
 
 from quadmanip.errors import QuadmanipInputError, one_line
+from quadmanip.sim.monitor import DIVERGENCE_BOUND, TIME_SCALE_FLOOR, Monitor
 from quadmanip.sweep.spec import SweepSpec
 
 __all__ = [
     "FAILED_STATUSES",
     "ROWS_DIR",
+    "STATUS_REASONS",
     "TABLE_NAME",
     "TRAJECTORIES_DIR",
     "build_table",
     "load_rows",
     "read_table",
     "row_path",
+    "status_label",
     "trajectory_path",
     "write_table",
 ]
@@ -35,6 +38,30 @@ TRAJECTORIES_DIR = "trajectories"
 
 #: Statuses a row can have besides the simulator's (completed, collision, flipped, …).
 FAILED_STATUSES = ("invalid", "error")
+
+#: Why a run ended, in physical words short enough for a heatmap cell (sweep-plot).
+STATUS_REASONS = {
+    "completed": "",
+    "collision": "d ≤ r",  # two quadrotor centres within the safe distance
+    # roll or pitch past the flip angle (Q singular at 90°, eq. 3)
+    "flipped": f"tilt ≥ {math.degrees(Monitor.flip_angle):g}°",
+    # the state left every bound, or is not finite
+    "diverged": f"|x| > 1e{round(math.log10(DIVERGENCE_BOUND))}",
+    # the closed loop's time scale far below any control period (quadmanip.sim.monitor)
+    "unphysical": f"time scale < {TIME_SCALE_FLOOR * 1e6:g} µs",
+    "stalled": "step budget",  # max_steps of the sweep's [execution]
+    "timeout": "wall clock",  # run_timeout of the sweep's [execution]
+    "interrupted": "by the user",
+    "invalid": "rejected input",
+    "error": "exception",
+}
+
+
+def status_label(status: str) -> str:
+    """A status with its physical reason on a second line ("flipped\ntilt ≥ 85°")."""
+    reason = STATUS_REASONS.get(status, "")
+    return f"{status}\n{reason}" if reason else status
+
 
 _META_HEAD = ["run_id", "index", "point", "repetition", "seed"]
 _META_TAIL = ["warnings", "run_wall_time"]

@@ -3,7 +3,9 @@
 A task carries the run and its base scenario's text, so a worker on another machine needs
 no shared disk. A run never raises: a scenario the loader rejects is a row with status
 ``invalid``, an exception one with ``error``, and the step and wall-clock budgets stop a
-run as ``stalled`` or ``timeout`` (the summary covers what was simulated).
+run as ``stalled`` or ``timeout`` (the summary covers what was simulated). A continuous
+run whose closed loop leaves physics ends as ``unphysical`` in the simulator itself
+(:mod:`quadmanip.sim.monitor`), long before ``max_steps``.
 """
 
 from __future__ import annotations
@@ -106,6 +108,8 @@ def _message(result: Any) -> str:
     if event is None:
         return result.status
     text = event.message or event.kind
+    if event.kind == "unphysical" and len(event.agents) == 1:  # the issue's wording
+        return f"agent {event.agents[0]} at t = {event.time:.4g} s: {text}".replace("\n", " ")
     agents = f" (agents {', '.join(str(a) for a in event.agents)})" if event.agents else ""
     return f"{text} at t = {event.time:.4g} s{agents}".replace("\n", " ")
 
