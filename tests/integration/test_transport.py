@@ -242,3 +242,35 @@ def test_the_casadi_vm_backend_tracks_as_the_compiled_one() -> None:
     np.testing.assert_allclose(
         np.asarray(runs[0].positions), np.asarray(runs[1].positions), atol=1e-8
     )
+
+
+def test_the_viewer_draws_the_reference(tmp_path: Path) -> None:
+    from quadmanip.analysis import viewer
+
+    out = tmp_path / "run"
+    assert main(["run", "transport", "--duration", "22", "--out", str(out), "--no-figures"]) == 0
+    payload = viewer.viewer_payload(out)
+    ref = payload["reference"]
+    assert len(ref["now"]) == len(payload["times"]) and len(ref["path"]) > 100
+    np.testing.assert_allclose(ref["path"][0], [0, 0, 5])
+    assert ref["now"][-1][0] > 0.0  # the leader has started along x at 20 s
+    page = viewer.write_viewer(out, tmp_path / "view.html")
+    pytest.importorskip("playwright.sync_api", reason="playwright not installed")
+    from playwright.sync_api import sync_playwright
+
+    if not Path("/usr/bin/chromium").exists():
+        pytest.skip("Debian's chromium package is not installed")
+    errors: list[str] = []
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path="/usr/bin/chromium", args=["--no-sandbox"])
+        try:
+            tab = browser.new_page(viewport={"width": 900, "height": 600})
+            tab.on("pageerror", lambda exc: errors.append(str(exc)))
+            tab.goto(page.as_uri())
+            tab.wait_for_function(
+                "window.quadmanipViewer && window.quadmanipViewer.ready", timeout=15_000
+            )
+            tab.locator("canvas#view").screenshot(path=str(tmp_path / "view.png"))
+        finally:
+            browser.close()
+    assert errors == []

@@ -49,6 +49,7 @@ from quadmanip.analysis.animation import (
 )
 from quadmanip.analysis.clearance_viewer import closest_bodies_payload
 from quadmanip.analysis.geometry import nice_bounds, scenario_get
+from quadmanip.analysis.reference_viewer import reference_payload
 
 MAX_FRAMES = 600
 VALUE_BUDGET = 1_500_000
@@ -255,6 +256,7 @@ def viewer_payload(
         colors = [_hex(c) for c in data.colors]
         distance = _distance_series(run, chosen, colors)
         closest = {} if points else closest_bodies_payload(run, samples, chosen)  # issue 13
+        reference = reference_payload(run.scenario, times, float(run.time[-1]))  # issue 14
         scenario = run.scenario
         name, status, n_total = run.name, run.status, run.n_agents
         big_r, small_r = run.detection_radius, run.safe_distance
@@ -321,6 +323,7 @@ def viewer_payload(
         "trails": bool(trails),
         "distance": distance,
         "closest": closest,
+        "reference": reference,
         "notes": notes,
     }
 

@@ -285,6 +285,30 @@
     return "   closest bodies: " + name(0) + ", " + name(1) + ": " + CB.v[f].toFixed(3) + " m" + (hit ? " (overlap)" : "");
   }
 
+  // The leader's reference (issue 14): its path, and a ring where it is now.
+  function drawReference(f) {
+    const R = D.reference;
+    if (!R || !R.path || !R.path.length) return;
+    ctx.strokeStyle = "rgba(0, 0, 0, 0.35)";
+    ctx.lineWidth = 3;
+    ctx.beginPath();
+    let open = false;
+    for (const p of R.path) {
+      if (!project(p[0], p[1], p[2], tmp)) { open = false; continue; }
+      if (open) ctx.lineTo(tmp[0], tmp[1]); else ctx.moveTo(tmp[0], tmp[1]);
+      open = true;
+    }
+    ctx.stroke();
+    const now = R.now[f];
+    if (now && project(now[0], now[1], now[2], tmp)) {
+      ctx.lineWidth = 2;
+      ctx.strokeStyle = "#000000";
+      ctx.beginPath();
+      ctx.arc(tmp[0], tmp[1], 7, 0, 2 * Math.PI);
+      ctx.stroke();
+    }
+  }
+
   function drawDots(f) {
     const size = Math.max(2, Math.min(6, W / 300));
     for (let a = 0; a < A; a++) {
@@ -319,6 +343,7 @@
     drawGrid();
     if (S.spheres) drawSpheres(f);
     if (S.trails) drawTrails(f);
+    drawReference(f);
     if (D.mode === "points") drawDots(f);
     else {
       const order = [];
