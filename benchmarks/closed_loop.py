@@ -7,7 +7,9 @@
   integrator) at n = 4, 100, 1000, 10,000, each size in its own process so the peak
   memory (ru_maxrss) is that size's; the best of three runs of the stepping loop (wall,
   with the median beside it) and its CPU time, which another load on the machine does
-  not inflate.
+  not inflate. From n = 256 on, the batch kernels split over threads (issue 16,
+  sim/fast/threads.py): those sizes also run serially (``set_threads(1)``), alternating
+  with the default in the same process, and the ratio of the medians is printed.
 * **memory**: ``quadmanip run swarm --agents 1000`` (60 s simulated, summary and
   trajectories.nc written) in a subprocess: its peak resident memory.
 * **Example 1** (4 paper robots, 60 s, stiff): the scenario's own tolerances (LSODA,
@@ -59,21 +61,38 @@ def swarm_size(n: int, duration: float) -> dict:
     """Run in a subprocess: the swarm at n agents, timing the stepping loop only."""
     from quadmanip.scenario import load_scenario
     from quadmanip.scenario.build import simulate
+    from quadmanip.sim.fast import threads
 
     warnings.simplefilter("ignore")
     scenario = load_scenario("swarm", agents=n, overrides={"duration": duration})
     simulate(scenario.model_copy(update={"duration": 0.005}))  # libraries loaded, caches warm
-    runs = []
+    modes = {"threads": None, **({"serial": 1} if n >= threads.PARALLEL_MIN_WORK else {})}
+    by_mode: dict[str, list] = {mode: [] for mode in modes}
     for _ in range(REPEATS):  # best of REPEATS: a shared machine's other load only slows
-        wall0, cpu0 = time.perf_counter(), time.process_time()
-        result = simulate(scenario)
-        wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
-        build = float(result.extra.get("build_time", 0.0))
-        runs.append((wall - build, cpu, build, wall))
+        for mode, count in modes.items():  # alternating: the same load for both
+            threads.set_threads(count)
+            wall0, cpu0 = time.perf_counter(), time.process_time()
+            result = simulate(scenario)
+            wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
+            build = float(result.extra.get("build_time", 0.0))
+            by_mode[mode].append((wall - build, cpu, build, wall))
+    threads.set_threads()
+    runs = by_mode["threads"]
     loop_wall, cpu, build, wall = min(runs)
     steps = int(result.steps)
     peak_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    medians = {m: sorted(r[0] for r in rs)[len(rs) // 2] for m, rs in by_mode.items()}
+    serial = {}
+    if "serial" in by_mode:
+        cpu_serial = sorted(r[1] - r[2] for r in by_mode["serial"])[REPEATS // 2]
+        serial = {
+            "serial_agent_steps_per_s_median": n * steps / medians["serial"],
+            "serial_agent_steps_per_cpu_s": n * steps / max(cpu_serial, 1e-9),
+            "threads_over_serial_median": medians["serial"] / medians["threads"],
+            "threads": threads.thread_count(),
+        }
     return {
+        **serial,
         "n": n,
         "steps": steps,
         "status": result.status,
@@ -267,8 +286,10 @@ def kernel_costs(n: int = 1000) -> dict:
     """The compiled per-agent kernels alone (no Python per period): µs per agent."""
     from quadmanip.scenario import load_scenario
     from quadmanip.scenario.build import build_fast_team
+    from quadmanip.sim.fast import threads
 
     warnings.simplefilter("ignore")
+    threads.set_threads(1)  # CPU time of one core (threads would add up theirs)
     team, x0, _, _ = build_fast_team(load_scenario("swarm", agents=n))
     par = team.sampled_parameters(0.05, True)
     pairs = team.pairs(np.ascontiguousarray(x0[:, 0:3]))
@@ -286,6 +307,7 @@ def kernel_costs(n: int = 1000) -> dict:
     for _ in range(reps):
         team._control(n, q, qd, w, z, ref, par)
     ctl = (time.process_time() - t0) / reps / n
+    threads.set_threads()
     return {
         "plant_rk4_us": rk4 * 1e6,
         "control_us": ctl * 1e6,
@@ -364,6 +386,13 @@ def main() -> None:
             f"{s['agent_steps_per_s_median']:>10,.0f} "
             f"{s['agent_steps_per_cpu_s']:>12,.0f} {s['us_per_agent_step']:>14.2f} "
             f"{s['peak_rss_mb']:>12.0f}"
+        )
+    for s in (s for s in sizes if "serial_agent_steps_per_s_median" in s):
+        print(
+            f"n = {s['n']}: {s['threads']} threads {s['agent_steps_per_s_median']:,.0f} "
+            f"agent-steps/s (median), serial {s['serial_agent_steps_per_s_median']:,.0f} "
+            f"(per CPU s {s['serial_agent_steps_per_cpu_s']:,.0f}): "
+            f"x{s['threads_over_serial_median']:.2f}"
         )
     k = report["kernels"]
     print(

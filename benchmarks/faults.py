@@ -13,7 +13,9 @@
 Each number is the median of three whole ``simulate()`` calls in this process, after a
 warm-up run of each configuration that compiles (or loads) its kernels. Prints a table,
 the ratios against their targets (at most 2x the fault-free time for the first two, at
-least 50 % of the fault-free throughput for the swarm) and one JSON line. ``--quick``
+least 50 % of the fault-free throughput for the swarm), on the wall clock and on the
+process's CPU time (``time.process_time``: what a machine shared with other work does
+not inflate), and one JSON line. ``--quick``
 runs shorter durations (Example 1 10 s, Example 2 10 s, the swarm 0.5 s).
 """
 
@@ -53,28 +55,48 @@ def _run(name: str, overrides: dict, agents: int | None = None):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the paper preset's inertia, said once is enough
         scenario = _scenario(name, overrides, agents)
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         result = simulate(scenario)
-        wall = time.perf_counter() - start
-    return wall, result
+        wall, cpu = time.perf_counter() - start, time.process_time() - cpu
+    return wall, cpu, result
 
 
 def timed(name: str, overrides: dict, agents: int | None = None) -> dict:
     """Warm-up (short), then the median of REPEATS whole runs."""
     _run(name, {**overrides, "duration": 0.2}, agents)  # compiles or loads the kernels
-    walls, result = [], None
+    walls, cpus, result = [], [], None
     for _ in range(REPEATS):
-        wall, result = _run(name, overrides, agents)
+        wall, cpu, result = _run(name, overrides, agents)
         walls.append(wall)
+        cpus.append(cpu)
     assert result is not None
     return {
         "wall_s": statistics.median(walls),
+        "cpu_s": statistics.median(cpus),
         "walls": walls,
         "status": result.status,
         "backend": result.extra.get("backend"),
         "steps": result.steps,
         "rhs": result.rhs_evaluations,
         "n": result.n_agents,
+    }
+
+
+def ratios(rows: dict[str, dict], time_key: str, rate_key: str) -> dict[str, float]:
+    """The three targets' measured values on one clock (wall or CPU)."""
+    return {
+        "example1_delay_ratio": rows["example1_delay"][time_key] / rows["example1"][time_key],
+        "example2_noise_ratio": rows["example2_noise"][time_key] / rows["example2"][time_key],
+        "swarm_faults_throughput_fraction": (
+            rows["swarm_faults"][rate_key] / rows["swarm"][rate_key]
+        ),
+    }
+
+
+def verdicts(measured: dict[str, float]) -> dict[str, bool]:
+    return {
+        key: value <= TARGETS[key] if key.endswith("ratio") else value >= TARGETS[key]
+        for key, value in measured.items()
     }
 
 
@@ -96,51 +118,44 @@ def main() -> None:
     for key in ("swarm", "swarm_faults"):
         r = rows[key]
         r["agent_steps_per_s"] = r["n"] * r["steps"] / r["wall_s"]
+        r["agent_steps_per_cpu_s"] = r["n"] * r["steps"] / r["cpu_s"]
     load1 = os.getloadavg()[0]
 
     print(f"machine: {os.cpu_count()} CPUs, load average at start {load0:.2f}, at end {load1:.2f}")
     print(
         f"{'run':<18} {'backend':<8} {'status':<10} {'steps':>7} {'rhs':>8} "
-        f"{'median s':>9}  runs (s)"
+        f"{'median s':>9} {'CPU s':>8}  runs (s)"
     )
     for key, r in rows.items():
         runs = ", ".join(f"{w:.2f}" for w in r["walls"])
         print(
             f"{key:<18} {r['backend']:<8} {r['status']:<10} {r['steps']:>7} {r['rhs']:>8} "
-            f"{r['wall_s']:>9.3f}  {runs}"
+            f"{r['wall_s']:>9.3f} {r['cpu_s']:>8.3f}  {runs}"
         )
     for key in ("swarm", "swarm_faults"):
         print(
-            f"{key:<18} {rows[key]['agent_steps_per_s']:,.0f} agent-steps/s "
-            f"({SWARM_AGENTS} agents, {ds:g} s)"
+            f"{key:<18} {rows[key]['agent_steps_per_s']:,.0f} agent-steps/s, "
+            f"{rows[key]['agent_steps_per_cpu_s']:,.0f} per CPU s ({SWARM_AGENTS} agents, {ds:g} s)"
         )
-    measured = {
-        "example1_delay_ratio": rows["example1_delay"]["wall_s"] / rows["example1"]["wall_s"],
-        "example2_noise_ratio": rows["example2_noise"]["wall_s"] / rows["example2"]["wall_s"],
-        "swarm_faults_throughput_fraction": (
-            rows["swarm_faults"]["agent_steps_per_s"] / rows["swarm"]["agent_steps_per_s"]
-        ),
-    }
-    met = {
-        "example1_delay_ratio": measured["example1_delay_ratio"] <= TARGETS["example1_delay_ratio"],
-        "example2_noise_ratio": measured["example2_noise_ratio"] <= TARGETS["example2_noise_ratio"],
-        "swarm_faults_throughput_fraction": (
-            measured["swarm_faults_throughput_fraction"]
-            >= TARGETS["swarm_faults_throughput_fraction"]
-        ),
-    }
+    measured = ratios(rows, "wall_s", "agent_steps_per_s")
+    measured_cpu = ratios(rows, "cpu_s", "agent_steps_per_cpu_s")
+    met = verdicts(measured)
+    met_cpu = verdicts(measured_cpu)
     print()
-    for key, value in measured.items():
-        bound = "<=" if key.endswith("ratio") else ">="
-        print(
-            f"target {key:<34} {bound} {TARGETS[key]:<4g} measured {value:8.3f}  "
-            f"{'met' if met[key] else 'NOT met'}"
-        )
+    for clock, values, verdict in (("wall", measured, met), ("CPU", measured_cpu, met_cpu)):
+        for key, value in values.items():
+            bound = "<=" if key.endswith("ratio") else ">="
+            print(
+                f"target {key:<34} {bound} {TARGETS[key]:<4g} {clock:>4} measured {value:8.3f}  "
+                f"{'met' if verdict[key] else 'NOT met'}"
+            )
     print(
         json.dumps(
             {
                 "measured": measured,
                 "met": met,
+                "measured_cpu": measured_cpu,
+                "met_cpu": met_cpu,
                 "quick": args.quick,
                 "load_average": [load0, load1],
                 "runs": {

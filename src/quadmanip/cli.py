@@ -222,17 +222,36 @@ class _DeferSignals:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from quadmanip.io.results import TRAJECTORIES_NAME, check_out_dir
-    from quadmanip.runfolder import FIGURES_MAX_AGENTS, write_run
-    from quadmanip.scenario.build import simulate
+    from quadmanip.io.results import check_out_dir
+    from quadmanip.runfolder import FIGURES_MAX_AGENTS
 
     scenario = _load(args)
     out = Path(args.out) if args.out else Path("results") / scenario.name
     check_out_dir(out, overwrite=args.overwrite, create=True)  # writable, before simulating
+    figures = scenario.output.figures and not args.no_figures
+    workers = None
+    if figures and scenario.n_agents <= FIGURES_MAX_AGENTS:
+        from quadmanip.analysis.figure_workers import FigureWorkers
+
+        workers = FigureWorkers()  # forked now: they import matplotlib while the run computes
+    try:
+        return _simulate_and_write(args, scenario, out, figures, workers)
+    finally:
+        if workers is not None:
+            workers.close()
+
+
+def _simulate_and_write(
+    args: argparse.Namespace, scenario: Any, out: Path, figures: bool, workers: Any
+) -> int:
+    """The run of ``quadmanip run``: simulate, write the folder, print the summary."""
+    from quadmanip.io.results import TRAJECTORIES_NAME
+    from quadmanip.io.stream import stream_for
+    from quadmanip.runfolder import FIGURES_MAX_AGENTS, write_run
+    from quadmanip.scenario.build import simulate
+
     bar, update = _progress_bar(scenario.duration, not args.quiet)
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)
-    from quadmanip.io.stream import stream_for
-
     sink = stream_for(scenario, out)  # output.stream: samples go to the file as they come
     try:
         with _show_compiles():
@@ -241,7 +260,6 @@ def cmd_run(args: argparse.Namespace) -> int:
         signal.signal(signal.SIGTERM, previous)
         bar.close()
     notes = _event_lines(result)  # before writing: a streamed run's samples move then
-    figures = scenario.output.figures and not args.no_figures
     if figures and result.n_agents > FIGURES_MAX_AGENTS:
         figures = False
         notes.insert(
@@ -250,7 +268,9 @@ def cmd_run(args: argparse.Namespace) -> int:
             f"{FIGURES_MAX_AGENTS}); the data is in {out / TRAJECTORIES_NAME}",
         )
     with _DeferSignals() as deferred:  # a second Ctrl-C must not cut the writing short
-        files = write_run(result, out, overwrite=True, figures=figures)
+        files = write_run(result, out, overwrite=True, figures=figures, figure_workers=workers)
+    if workers is not None:
+        workers.close()  # drawn: free their memory before an animation or the exit
     if deferred.received is not None and result.status != "interrupted":
         print("quadmanip: interrupted while writing; the results are complete", file=sys.stderr)
         return EXIT_INTERRUPTED
@@ -269,6 +289,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         "min_pair_distance",
         "safe_distance",
         "collisions",
+        "min_body_clearance",
+        "body_collisions",
+        "assembly_gap",
         "formation_error_final",
         "formation_time",
         "max_tilt_deg",
@@ -276,6 +299,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         "rotor_thrust_max",
         "joint_error_final",
         "joint_time",
+        *(k for k in ("tracking_error_final", "tracking_error_rms") if k in summary),
     ]
     print(f"{scenario.name}: wrote {out}/")
     for key in keys:
@@ -285,6 +309,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"  {key:24s} {value}")
     for line in notes:
         print(line)
+    for e in (e for e in summary["events"] if e["kind"] == "body_collision"):  # issue 13
+        who = _agents_text(tuple(e["agents"]))
+        print(f"event: {e['kind']} {who}at t = {e['time']:.4g} s: {e['message']}")
     if result.status == "interrupted":
         return EXIT_INTERRUPTED
     return 0 if result.status == "completed" else 1
@@ -300,10 +327,38 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
 
 def cmd_check(args: argparse.Namespace) -> int:
     scenario = _load(args)
+    robot = scenario.robot.preset
+    if scenario.robot.urdf is not None:  # a URDF robot: its <robot name>, and the file
+        from quadmanip.model.urdf import urdf_robot_name
+
+        robot = f"{urdf_robot_name(scenario.robot.urdf)} from {Path(scenario.robot.urdf).name}"
+    if scenario.robot.rotors is not None:
+        robot += f", rotors {scenario.robot.rotors}"
     print(
         f"{args.scenario}: ok ({scenario.name}: {scenario.n_agents} agents, "
-        f"{scenario.duration:g} s, robot {scenario.robot.preset})"
+        f"{scenario.duration:g} s, robot {robot})"
     )
+    return 0
+
+
+def cmd_export_mjcf(args: argparse.Namespace) -> int:
+    from quadmanip.io.results import atomic_write_text, check_out_file
+    from quadmanip.scenario.build import scenario_mjcf
+
+    scenario = _load(args)
+    out = check_out_file(args.out)
+    if out.exists() and not args.overwrite:
+        raise QuadmanipInputError(
+            f"{out}: exists; pass --overwrite to replace it, or choose another file (--out)"
+        )
+    team = scenario_mjcf(scenario)
+    atomic_write_text(out, team.xml)
+    print(f"{scenario.name}: wrote {out} ({team.n_agents} agents, MuJoCo MJCF)")
+    if team.inertia_overrides:  # errata 4: docs/mujoco.md
+        print(
+            f"note: {', '.join(team.inertia_overrides)}: an inertia no rigid body has (MuJoCo "
+            "refuses it); the file holds a placeholder, see its comments and docs/mujoco.md"
+        )
     return 0
 
 
@@ -363,6 +418,12 @@ def build_parser() -> argparse.ArgumentParser:
     chk = sub.add_parser("check", help="validate a scenario without running it")
     scenario_args(chk)
     chk.set_defaults(func=cmd_check)
+
+    mjx = sub.add_parser("export-mjcf", help="write a scenario's team as MuJoCo MJCF")
+    scenario_args(mjx)
+    mjx.add_argument("--out", required=True, help="the MJCF file to write, e.g. team.xml")
+    mjx.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
+    mjx.set_defaults(func=cmd_export_mjcf)
 
     from quadmanip.sweep.commands import add_sweep_commands
 

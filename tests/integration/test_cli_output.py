@@ -141,6 +141,10 @@ def test_a_kernel_compile_is_announced_once_above_the_bar(tmp_path, capsys, monk
 
 def test_the_fast_paths_first_compile_names_the_robot(tmp_path, capsys, monkeypatch) -> None:
     """End to end: a new cache folder makes the sampled loop's kernels compile (~2 s)."""
+    from quadmanip.sim.fast import team
+
+    team.sampled_library.cache_clear()  # libraries loaded earlier in this process
+    team.continuous_library.cache_clear()
     cache = tmp_path / "cache"
     monkeypatch.setenv("QUADMANIP_CACHE", str(cache))
     argv = [

@@ -399,15 +399,15 @@ def test_a_run_that_fails_midway_writes_what_it_has(tmp_path, monkeypatch) -> No
 
 
 def test_a_write_that_fails_leaves_no_half_written_file(tmp_path, monkeypatch) -> None:
-    import xarray as xr
+    import quadmanip.runfolder
 
     r = run(HOLD, 0.2)
 
-    def half(self, path, *args, **kwargs):
+    def half(result, path, *args, **kwargs):
         Path(path).write_bytes(b"\x89HDF half a file")
         raise OSError("disk full")
 
-    monkeypatch.setattr(xr.Dataset, "to_netcdf", half)
+    monkeypatch.setattr(quadmanip.runfolder, "write_netcdf", half)
     with pytest.raises(OSError, match="disk full"):
         write_run(r, tmp_path / "run", figures=False)
     assert list((tmp_path / "run").iterdir()) == []  # no trajectories.nc, no temporary

@@ -256,9 +256,10 @@ def test_docs_extending_shows_the_example_as_it_is() -> None:
 _BAD_TOPOLOGIES = {
     "t-directed": (
         "directed = True",
-        "return from_edges([0], [1], self.weight, len(p))",
-        r"graph\.topology \(line \d+\): the 't-directed' topology is directed, but the "
-        r"consensus and arm laws need an undirected graph",
+        "return __import__('scipy.sparse').sparse.csr_matrix("
+        "([0.5] * 3, ([1, 1, 1], [0, 2, 3])), shape=(4, 4))",
+        r"graph\.topology \(line \d+\): the directed graph has no agent that every other "
+        r"hears from, directly or relayed \(agents 0, 2, 3 hear nobody\)",
     ),
     "t-varying": (
         "time_varying = True",

@@ -108,10 +108,15 @@ def fill(model: type[BaseModel], raw: dict) -> None:
         elif origin is list and is_model(unwrap(get_args(tp)[0])[0]):
             for entry in raw.get(name, []):
                 fill(unwrap(get_args(tp)[0])[0], entry)
-        elif origin is tuple and name not in raw and field.default is not None:
-            raw[name] = list(field.default)
+        elif origin is tuple and name not in raw:  # an optional vector: zeros to mutate
+            raw[name] = (
+                list(field.default) if field.default is not None else [0.0] * len(get_args(tp))
+            )
         elif origin is list and name in PER_JOINT and name not in raw:
             raw[name] = [0.0, 0.0] if field.default is None else list(field.default)
+        elif origin is list and name not in raw and isinstance(field.default, list):
+            if field.default and is_number(unwrap(get_args(tp)[0])[0]):
+                raw[name] = list(field.default)  # e.g. reference.pinned
 
 
 def builtin_raw(name: str) -> dict:

@@ -136,7 +136,8 @@ def test_thrust_zoom_only_when_spikes_flatten_the_hover_level() -> None:
 
 def test_files_are_named_by_content_and_titled_by_run(tmp_path, drawn) -> None:
     paths = paper_figures(make_result("my-run", component=True), tmp_path)
-    assert [p.name for p in paths] == list(FIGURE_NAMES)
+    # every figure but the tracking one, drawn only for a run with a [reference] (issue 14)
+    assert [p.name for p in paths] == [n for n in FIGURE_NAMES if n != "tracking.png"]
     for name, layout in drawn.items():
         assert "my-run" in layout["title"], name
         assert "paper" not in layout["title"] and "Example" not in layout["title"], name

@@ -223,7 +223,7 @@ def test_the_index_key_holds_source_inputs_compiler_flags_casadi_and_cpu(
         monkeypatch.setattr(owner, name, value)
         assert library_index_name("t", "spec", cc) != base, name
         monkeypatch.undo()
-    monkeypatch.setenv("QUADMANIP_OPENMP", "1")
+    monkeypatch.setenv("QUADMANIP_OPENMP", "0")  # on by default (issue 16)
     assert library_index_name("t", "spec", cc) != base
 
 

@@ -328,6 +328,7 @@ def test_figures_are_written(tmp_path) -> None:
     paths = write_run(make_result(), out)
     names = sorted(p.name for p in (out / "figures").iterdir())
     assert names == [
+        "clearance.png",
         "distances.png",
         "euler.png",
         "joints.png",
@@ -351,7 +352,7 @@ def test_component_run_adds_the_3d_snapshots(tmp_path) -> None:
     for name in ("start_3d.png", "end_3d.png"):
         data = (figs / name).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 5_000
-    assert len(list(figs.iterdir())) == 9
+    assert len(list(figs.iterdir())) == 10  # with clearance.png
 
     # Overwriting with a run without a component leaves no stale snapshot behind, nor
     # the figures an earlier version wrote under the old names.
@@ -359,7 +360,7 @@ def test_component_run_adds_the_3d_snapshots(tmp_path) -> None:
     write_run(make_result(), out, overwrite=True)
     assert not (figs / "start_3d.png").exists()
     assert not (figs / "fig10_thrusts.png").exists()
-    assert len(list(figs.iterdir())) == 7
+    assert len(list(figs.iterdir())) == 8  # with clearance.png
 
 
 def test_atomic_helpers_leave_only_the_target(tmp_path) -> None:

@@ -23,6 +23,8 @@ from quadmanip.scenario import (
 
 BUILTINS = ("example1", "example2", "example2-smooth")
 GENERATED_BUILTINS = ("swarm",)  # quadmanip.scenario.generated
+#: built-ins beyond the paper's examples (issues 14, 15): other robots, graphs, leaders
+OTHER_BUILTINS = ("example1-tracked", "hexarotor-team", "transport", "transport-directed")
 
 MINIMAL = """\
 name = "minimal"
@@ -71,7 +73,7 @@ def line_of(text: str, needle: str, start: int = 0) -> int:
 # --------------------------------------------------------------------------- built-ins
 def test_list_builtin_names_and_descriptions():
     items = list_builtin()
-    assert [n for n, _ in items] == sorted((*BUILTINS, *GENERATED_BUILTINS))
+    assert [n for n, _ in items] == sorted((*BUILTINS, *GENERATED_BUILTINS, *OTHER_BUILTINS))
     for _, description in items:
         assert description and "\n" not in description
 

@@ -15,10 +15,15 @@ Definitions (positions are the quadrotor centres of mass, eq. 7):
 * collisions: distinct episodes, per pair, of distance ≤ r (the safe distance), from the
   logged samples and from the run's ``collision`` events (an event inside, or one sample
   next to, a logged episode of the same pair is the same episode).
+* body clearance and assembly gap (``min_body_clearance``, ``assembly_gap``, …, and a
+  ``body_collision`` event per overlap): :mod:`quadmanip.analysis.clearance_report`,
+  defined in docs/metrics.md.
 * backend: what computed the run, from ``result.extra["backend"]``: "compiled" (the C
   kernels) or "casadi-vm" (the same CasADi functions in CasADi's virtual machine, where
   no C compiler is found or asked for; "reference" in runs of the numpy test oracle);
   None for a Result that does not say.
+* plant: which plant the loop drove, from ``result.extra["plant"]``: "native" (the
+  compiled RK4) or "mujoco" (``[plant] engine``, docs/mujoco.md).
 """
 
 from __future__ import annotations
@@ -29,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from quadmanip.analysis.tracking import offsets_at, tracking_summary
 from quadmanip.io.derived import (
     DENSE_PAIRS_MAX,
     event_to_dict,
@@ -102,12 +108,12 @@ def formation_error(result: Any) -> np.ndarray:
     NaN at every sample when the graph has no edge (a single agent).
     """
     p = np.asarray(result.positions, dtype=float)
-    offsets = np.asarray(result.offsets, dtype=float)
+    offsets = offsets_at(result)  # (T, n, 3): δ(t) under [[shape_changes]]
     edges = formation_edges(result)
     if not edges:
         return np.full(p.shape[0], np.nan)
     i, j = np.array(edges).T
-    dev = (p[:, i, :] - p[:, j, :]) - (offsets[i] - offsets[j])[None, :, :]
+    dev = (p[:, i, :] - p[:, j, :]) - (offsets[:, i] - offsets[:, j])
     return np.linalg.norm(dev, axis=-1).max(axis=1)
 
 
@@ -306,6 +312,13 @@ def collision_episodes(result: Any) -> list[dict[str, Any]]:
 
 
 # ----------------------------------------------------------------- summary
+def _plant(result: Any) -> str | None:
+    """Which plant the loop drove (``extra["plant"]``: "native" or "mujoco"), or None."""
+    extra = getattr(result, "extra", None)
+    value = extra.get("plant") if isinstance(extra, dict) else None
+    return None if value is None else str(value)
+
+
 def _backend(result: Any) -> str | None:
     """Which backend ran (``extra["backend"]``), as a string, or None."""
     extra = getattr(result, "extra", None)
@@ -367,9 +380,10 @@ def summarize(result: Any) -> dict[str, Any]:
             joint_final = None
     joint_time = settling_time(time, joint_error(result), JOINT_TOLERANCE)
 
-    summary = {
+    summary: dict[str, Any] = {
         "status": str(result.status),
         "backend": _backend(result),
+        "plant": _plant(result),
         "sim_time": plain_float(time[-1]) if logged else None,
         "wall_time": plain_float(result.wall_time),
         "steps": int(result.steps),
@@ -392,9 +406,16 @@ def summarize(result: Any) -> dict[str, Any]:
         "joint_error_final": joint_final,
         "joint_time": joint_time,
         "joint_tolerance": JOINT_TOLERANCE,
-        "events": [event_to_dict(e) for e in result.events],
     }
+    from quadmanip.analysis.clearance_report import clearance_fields  # whole bodies (issue 13)
+
+    body_fields, body_events = clearance_fields(result)
+    summary.update(body_fields)
+    summary["events"] = [event_to_dict(e) for e in result.events] + list(body_events)
     from quadmanip.analysis.faults import fault_summary  # every active fault and what it did
 
     summary["faults"] = plain_value(fault_summary(result, summary))
+    summary.update(tracking_summary(result))  # with a [reference]: analysis/tracking.py
+    if result.extra.get("safety_filter") is not None:  # a per-agent filter's counters
+        summary["safety_filter"] = plain_value(result.extra["safety_filter"])
     return summary

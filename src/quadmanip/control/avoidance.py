@@ -23,10 +23,9 @@ a k-d tree (``scipy.spatial.cKDTree.query_pairs``), O(n) for bounded density, us
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from quadmanip.errors import QuadmanipInputError
 
@@ -112,23 +111,26 @@ def pair_gradient_coefficient(d2: np.ndarray | float, R: float, r: float) -> np.
 
 
 def coefficient_and_slope(
-    d2: np.ndarray, R2: float, r2: float, slope: bool = False
-) -> tuple[np.ndarray, np.ndarray | None]:
+    d2: Any, R2: Any, r2: Any, slope: bool = False, ops: Any = np
+) -> tuple[Any, Any]:
     """(c, dc/d(d²)) of eq. (43) from squared distances, for R² > r² > 0 already checked.
 
     The one implementation of the potential's pair terms: :func:`pair_gradient_coefficient`,
-    the numpy test oracle (tests/oracle) and the simulator's built-in safety filter "apf"
-    (:mod:`quadmanip.control.safety.apf`, its Hessian blocks c I + 2 c' d dᵀ included) all
-    call it. ``slope`` False: the second entry is None. No checks: an inner loop.
+    the numpy test oracle (tests/oracle), the simulator's built-in safety filter "apf"
+    (:mod:`quadmanip.control.safety.apf`, its Hessian blocks c I + 2 c' d dᵀ included) and
+    the small-team sampled kernel (:mod:`quadmanip.sim.fast.teamloop`, as CasADi
+    expressions) all call it. ``ops``: the array namespace, numpy by default, or any with
+    ``where`` and ``logical_and`` (CasADi's ``if_else`` and ``logic_and`` for SX).
+    ``slope`` False: the second entry is None. No checks: an inner loop.
     """
-    inside = (d2 > r2) & (d2 < R2)
-    safe = np.where(inside, d2, 0.5 * (R2 + r2))  # avoid 0/0 outside the band
+    inside = ops.logical_and(d2 > r2, d2 < R2)
+    safe = ops.where(inside, d2, 0.5 * (R2 + r2))  # avoid 0/0 outside the band
     den = safe - r2
     den3 = den * den * den
-    c = np.where(inside, 4.0 * (R2 - r2) * (safe - R2) / den3, 0.0)
+    c = ops.where(inside, 4.0 * (R2 - r2) * (safe - R2) / den3, 0.0)
     if not slope:
         return c, None
-    dc = np.where(inside, 4.0 * (R2 - r2) * (3.0 * R2 - 2.0 * safe - r2) / (den3 * den), 0.0)
+    dc = ops.where(inside, 4.0 * (R2 - r2) * (3.0 * R2 - 2.0 * safe - r2) / (den3 * den), 0.0)
     return c, dc
 
 
@@ -141,6 +143,8 @@ def _pairs_all(p: np.ndarray, R2: float) -> tuple[np.ndarray, np.ndarray, np.nda
 
 
 def _pairs_kdtree(p: np.ndarray, R: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    from scipy.spatial import cKDTree  # here: scipy.spatial costs ~0.1 s to import
+
     R2 = R * R
     # Search slightly wider, then apply the same d² <= R² test as the all-pairs path.
     pairs = cKDTree(p).query_pairs(R * (1.0 + 1e-9), output_type="ndarray")

@@ -25,17 +25,20 @@ from quadmanip.control.references import JointReference, SoftStart
 from quadmanip.control.safety import make_filter
 from quadmanip.errors import PhysicalConsistencyWarning, QuadmanipInputError
 from quadmanip.model import AerialManipulatorSpec, presets
+from quadmanip.model.mjcf import TeamMJCF
 from quadmanip.registry import load_plugin
+from quadmanip.scenario.build_transport import tracking_settings
 from quadmanip.scenario.law_options import law_parameter_values
+from quadmanip.scenario.robot_file import robot_from_config
 from quadmanip.scenario.runnable import fault_thrust_limits
 from quadmanip.scenario.schema import Scenario
 from quadmanip.sim.controller import CompiledPlant, TeamController
 from quadmanip.sim.fast.graphs import sparse_adjacency
 from quadmanip.sim.faults.failures import check_edge_losses
-from quadmanip.sim.interface import TeamState
+from quadmanip.sim.interface import Plant, TeamState
 from quadmanip.sim.result import Result
 from quadmanip.sim.setup import PRESETS
-from quadmanip.sim.spec import FaultSettings, RunSpec, SolverSettings
+from quadmanip.sim.spec import FaultSettings, FaultTable, RunSpec, SolverSettings
 from quadmanip.sim.stepping import Progress
 
 __all__ = [
@@ -45,10 +48,12 @@ __all__ = [
     "fault_seed",
     "initial_conditions",
     "initial_state_for",
+    "mujoco_plant_for",
     "per_joint",
     "plant_for",
     "robot_spec",
     "run_spec",
+    "scenario_mjcf",
     "simulate",
     "team_parameters",
     "wants_stream",
@@ -60,10 +65,14 @@ def robot_spec(scenario: Any) -> AerialManipulatorSpec:
     cfg = scenario.robot
     with warnings.catch_warnings():  # the scenario's validation has warned already
         warnings.simplefilter("ignore", PhysicalConsistencyWarning)
-        if cfg.preset == "paper":
+        if cfg.urdf is not None:  # issue 15: a robot from URDF
+            spec = robot_from_config(cfg, None, cfg.strict)
+        elif cfg.preset == "paper":
             spec = presets.paper_spec(component=cfg.component, strict=cfg.strict)
         else:
             spec = PRESETS[cfg.preset](component=cfg.component)
+        if cfg.rotors is not None and cfg.urdf is None:
+            spec = robot_from_config(cfg, spec, cfg.strict)
         quad = spec.quadrotor
         if cfg.thrust_min is not None or cfg.thrust_max is not None:
             quad = dataclasses.replace(
@@ -171,7 +180,8 @@ def run_spec(scenario: Scenario) -> RunSpec:
             kernel = "faulty-sensed"
         elif faults.disturbance_active or any(f.mode == "fall" for f in faults.agent_failure):
             kernel = "faulty"
-        fault_settings = FaultSettings(faults, fault_seed(faults, scenario), kernel)
+        table = FaultTable.of(faults)  # plain data: sim holds no pydantic object
+        fault_settings = FaultSettings(table, fault_seed(faults, scenario), kernel)
     return RunSpec(
         spec=spec,
         q0=q0,
@@ -192,7 +202,7 @@ def run_spec(scenario: Scenario) -> RunSpec:
         torque_limit=torque_limit,
         # the safety filter by name (control.safety): the potential by default
         safety_filter=(
-            make_filter(av.kind, av.detection_radius, av.safe_distance, av.options)
+            make_filter(av.kind, av.detection_radius, av.safe_distance, av.options, offsets)
             if av.enabled
             else None
         ),
@@ -214,9 +224,8 @@ def run_spec(scenario: Scenario) -> RunSpec:
             backend=solver.backend,
         ),
         faults=fault_settings,
-        law_parameters=law_parameter_values(
-            ctl.law, dict(ctl.law_parameters), int(spec.n_joints)
-        ),
+        tracking=tracking_settings(scenario, offsets, adj_a),
+        law_parameters=law_parameter_values(ctl.law, dict(ctl.law_parameters), int(spec.n_joints)),
         source=scenario,
     )
 
@@ -250,7 +259,33 @@ def simulate(scenario: Scenario, progress: Progress | None = None, sink: Any = N
         if not reason.startswith(f"'{backend}'"):
             reason = f"'{backend}' cannot run this scenario: {reason}"
         raise QuadmanipInputError(f"solver.backend: {reason}")
-    return simulate_run(run_spec(scenario), progress, sink=sink)
+    run = run_spec(scenario)
+    plant = mujoco_plant_for(scenario, run.q0) if scenario.plant.mujoco else None
+    return simulate_run(run, progress, sink=sink, plant=plant)
+
+
+def scenario_mjcf(scenario: Scenario) -> TeamMJCF:
+    """The scenario's team as MJCF (``quadmanip export-mjcf``): at the agents' start, with
+    ``solver.dt`` as MuJoCo's step and ``[plant] contacts``."""
+    from quadmanip.model.mjcf import team_mjcf
+
+    spec = robot_spec(scenario)
+    q0, qd0 = initial_conditions(scenario, spec.n_joints)
+    return team_mjcf(
+        spec, q0, qd0, scenario.solver.dt, contacts=scenario.plant.contacts, name=scenario.name
+    )
+
+
+def mujoco_plant_for(scenario: Scenario, q0: np.ndarray | None = None) -> Any:
+    """The scenario's team in MuJoCo (``[plant] engine = "mujoco"``, docs/mujoco.md): a
+    :class:`~quadmanip.sim.mujoco_plant.MujocoPlant` at ``solver.dt``, its bodies at q0
+    (default the agents' start)."""
+    from quadmanip.sim.mujoco_plant import MujocoPlant
+
+    spec = robot_spec(scenario)
+    if q0 is None:
+        q0 = initial_conditions(scenario, spec.n_joints)[0]
+    return MujocoPlant(spec, len(q0), scenario.solver.dt, q0=q0, contacts=scenario.plant.contacts)
 
 
 def log_capacity(scenario: Any) -> int:
@@ -328,11 +363,14 @@ def controller_for(scenario: Scenario, rate: float | None = None) -> TeamControl
     return TeamController(team, filtered_rate=scenario.control.desired_rate == "filtered")
 
 
-def plant_for(scenario: Scenario) -> CompiledPlant:
-    """The built-in compiled plant of ``scenario``'s robot, RK4 sub-steps of at most
-    ``solver.dt`` (as ``simulate()``'s sampled loop)."""
+def plant_for(scenario: Scenario) -> Plant:
+    """The plant of ``scenario``'s robot, RK4 sub-steps of at most ``solver.dt`` (as
+    ``simulate()``'s sampled loop): the compiled :class:`CompiledPlant`, or MuJoCo's
+    (:func:`mujoco_plant_for`) with ``[plant] engine = "mujoco"``."""
     from quadmanip.sim.fast.native import NativeUnavailable
 
+    if scenario.plant.mujoco:
+        return mujoco_plant_for(scenario)
     try:
         return CompiledPlant(robot_spec(scenario), scenario.solver.dt, law=scenario.control.law)
     except NativeUnavailable as exc:

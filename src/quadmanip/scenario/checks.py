@@ -20,12 +20,13 @@ _SPARSE_CHECK_MIN = 256
 
 def check_hover(scn: Scenario, spec: Any) -> None:
     weight = spec.total_mass * spec.gravity
-    hover = weight / 4.0
+    rotors = spec.quadrotor.n_rotors
+    hover = weight / rotors
     lo, hi = spec.quadrotor.thrust_min, spec.quadrotor.thrust_max
-    if hi is not None and 4.0 * hi < weight:
+    if hi is not None and rotors * hi < weight:
         raise ScenarioError(
             "robot.thrust_max",
-            f"four rotors of at most {hi:g} N give {4.0 * hi:g} N, less than the robot's "
+            f"{rotors} rotors of at most {hi:g} N give {rotors * hi:g} N, less than the robot's "
             f"weight {spec.total_mass:g} kg × {spec.gravity:g} m/s² = {weight:.4g} N, so it "
             f"cannot hover; give thrust_max > {hover:.4g} N",
         )
@@ -44,7 +45,16 @@ def check_avoidance(scn: Scenario) -> None:
         raise ScenarioError(
             "avoidance.safe_distance",
             f"r = {r:g} m is not smaller than detection_radius R = {big_r:g} m, so the "
-            "potential (42) has no room to act; give 0 < safe_distance < detection_radius",
+            f"safety filter ({scn.avoidance.kind}) has no room to act; give 0 < "
+            "safe_distance < detection_radius",
+        )
+    reach = scn.faults.sensing.range
+    if scn.avoidance.enabled and reach is not None and reach <= r:
+        raise ScenarioError(
+            "faults.sensing.range",
+            f"{reach:g} m is not larger than avoidance.safe_distance r = {r:g} m, so no "
+            "agent senses another before they are too close; give range > safe_distance "
+            "(or leave it out: the detection radius R)",
         )
 
 
@@ -75,7 +85,8 @@ def check_parts(scn: Scenario) -> None:
         )
     try:
         if av.enabled:
-            make_filter(av.kind, av.detection_radius, av.safe_distance, av.options)
+            offsets = np.array([a.offset for a in scn.agents], dtype=float)
+            make_filter(av.kind, av.detection_radius, av.safe_distance, av.options, offsets)
         if kind != "wind":
             make_disturbance(faults, scn.seed if faults.seed is None else faults.seed)
     except QuadmanipInputError as exc:
@@ -168,6 +179,7 @@ def check_graph(scn: Scenario, field: str, cfg: GraphConfig) -> None:
             k=cfg.k,
             adjacency=cfg.adjacency,
             options=cfg.options,
+            directed=cfg.directed,
         )
         _check_supported(field, cfg.topology, topology)
         adjacency = adjacency_of(topology, positions, cfg.topology)
@@ -210,13 +222,8 @@ def _check_adjacency_size(field: str, adj: list[list[float]], n: int) -> None:
 
 
 def _check_supported(field: str, name: str, topology: Any) -> None:
-    """What the controllers of today need of a graph: undirected, fixed for the run."""
-    if topology.directed:
-        raise ScenarioError(
-            f"{field}.topology",
-            f"the '{name}' topology is directed, but the consensus and arm laws need an "
-            "undirected graph (a_ij = a_ji, Sec. 2.1); choose an undirected topology",
-        )
+    """What the controllers of today need of a graph: fixed for the run (a directed one
+    must reach every agent from a root: scenario/checks_transport.py)."""
     if topology.time_varying:
         raise ScenarioError(
             f"{field}.topology",

@@ -44,12 +44,14 @@ from quadmanip.scenario.checks import (
     check_parts,
     check_timing,
 )
+from quadmanip.scenario.checks_transport import check_transport
 from quadmanip.scenario.law_options import check_law_parameters
 from quadmanip.scenario.limits import check_depth, check_file_size, loads
 from quadmanip.scenario.memory import check_log_memory
 from quadmanip.scenario.messages import ScenarioError, parse_loc, show_value
 from quadmanip.scenario.overrides import apply_overrides
 from quadmanip.scenario.plugins import check_listed, load_plugins
+from quadmanip.scenario.robot_file import resolve_urdf, robot_from_config
 from quadmanip.scenario.runnable import check_runnable
 from quadmanip.scenario.schema import Scenario
 from quadmanip.scenario.schema_errors import validate_schema
@@ -240,6 +242,7 @@ def load_scenario(
     try:
         with deferred.collected() as caught:  # emitted only if the scenario passes
             load_plugins(raw, folder, plugins, extra_field="plugins argument")  # names first
+            resolve_urdf(raw, folder)  # robot.urdf, relative to the scenario file
             scn = validate_scenario(validate_schema(raw), strict=strict)
     except ScenarioError as exc:
         loc = parse_loc(exc.path)
@@ -282,6 +285,7 @@ def validate_scenario(scn: Scenario, strict: bool = False) -> Scenario:
     check_graph(scn, "graph", scn.graph)
     if scn.velocity_graph is not None:
         check_graph(scn, "velocity_graph", scn.velocity_graph)
+    check_transport(scn)  # pinned agents, shapes, directed graphs' reach (issue 14)
     check_theorem_gains(scn, gains)  # on graph A's actual λ_max, once the graph is sound
     check_timing(scn)
     check_runnable(scn, spec)  # what the simulator would refuse (same functions)
@@ -308,6 +312,8 @@ def _robot_spec(scn: Scenario, strict: bool, by_caller: bool = False) -> Any:
 
     robot = scn.robot
     spec: Any
+    if robot.urdf is not None:  # issue 15: the URDF's robot, checked by robot_from_config
+        return robot_from_config(robot, None, strict)
     try:
         if robot.preset == "paper":
             spec = presets.paper_spec(component=robot.component, strict=strict)
@@ -327,6 +333,8 @@ def _robot_spec(scn: Scenario, strict: bool, by_caller: bool = False) -> Any:
             f"robot.{field}" if detail else "robot",
             f"the '{robot.preset}' preset's {field} {detail or exc}; {fix}",
         ) from None
+    if robot.rotors is not None:
+        spec = robot_from_config(robot, spec, strict)
     if robot.thrust_min is not None or robot.thrust_max is not None:
         lo = robot.thrust_min if robot.thrust_min is not None else spec.quadrotor.thrust_min
         hi = robot.thrust_max if robot.thrust_max is not None else spec.quadrotor.thrust_max

@@ -85,8 +85,7 @@ def _fast_path_possible(scn: Any) -> bool:
 
 def log_bytes(scn: Any, n_joints: int) -> tuple[int, int, bool]:
     """(bytes the run needs for its log, bytes of the log itself, whether it is streamed)."""
-    from quadmanip.sim.fast.record import CHUNK_BYTES, sample_bytes
-    from quadmanip.sim.fast.simulate import AUTO_STREAM_BYTES
+    from quadmanip.sim.fast.record import AUTO_STREAM_BYTES, CHUNK_BYTES, sample_bytes
 
     n_dof = 6 + n_joints
     width = 2 * n_dof

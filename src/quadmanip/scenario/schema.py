@@ -50,10 +50,13 @@ from quadmanip.scenario.bounds import (
     Thrust,
     Time,
     Torque,
-    Weight,
     span,
 )
-from quadmanip.scenario.choices import TopologyName, registered
+from quadmanip.scenario.choices import registered
+from quadmanip.scenario.schema_graph import GraphConfig
+from quadmanip.scenario.schema_plant import PlantConfig, PlantSection
+from quadmanip.scenario.schema_robot import RobotSource
+from quadmanip.scenario.schema_transport import ReferenceConfig, ShapeChangeConfig
 
 if TYPE_CHECKING:  # one alias a line: mypy takes no chained assignment for a type
     LawName = str
@@ -81,8 +84,8 @@ class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, strict=False)
 
 
-class RobotConfig(_Strict):
-    """Which robot every agent flies: a preset, optionally carrying the Example 2 plate."""
+class RobotConfig(RobotSource, _Strict):
+    """Which robot every agent flies: a preset (or a URDF: RobotSource), maybe with a plate."""
 
     preset: Literal["paper", "physical", "three-joint"] = "paper"
     component: bool = False
@@ -112,23 +115,6 @@ class AgentConfig(_Strict):
     )
     joint_target: list[Angle] | None = Field(
         default=None, description=f"α_d after the switch-on time, each in {_A} (default: zeros)"
-    )
-
-
-class GraphConfig(_Strict):
-    """A communication graph: a named topology with one weight, or an explicit adjacency."""
-
-    # Any registered topology (quadmanip.control.topology, and the plugins' ones).
-    topology: TopologyName = "ring"
-    weight: GainOrZero = Field(default=0.5, description=f"edge weight a_ij, {span(0, GAIN_MAX)}")
-    adjacency: list[list[Weight]] | None = Field(
-        default=None, description=f"topology = 'custom': n x n weights, each in {span(0, GAIN_MAX)}"
-    )
-    k: int | None = Field(
-        default=None, ge=1, le=10**6, description="topology = 'k_nearest': in [1, n - 1]"
-    )
-    options: dict[str, Any] = Field(
-        default={}, description="the topology's other options, e.g. center for 'star'"
     )
 
 
@@ -425,6 +411,9 @@ class Scenario(_Strict):
     solver: SolverConfig = SolverConfig()
     output: OutputConfig = OutputConfig()
     faults: FaultsConfig = FaultsConfig()  # faults in flight, all off by default
+    reference: ReferenceConfig = ReferenceConfig()  # a virtual leader (schema_transport.py)
+    shape_changes: list[ShapeChangeConfig] = []  # δ(t): new shapes blended in, in time order
+    plant: PlantSection = PlantConfig()  # native or MuJoCo (schema_plant.py, docs/mujoco.md)
 
     @field_validator("name")
     @classmethod

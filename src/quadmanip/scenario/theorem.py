@@ -40,6 +40,10 @@ def arm_lambda_max(scn: Any) -> float:
     positions = np.array([a.position for a in scn.agents], dtype=float)
     adjacency = adjacency_of(from_settings(cfg), positions, cfg.topology)
     pattern = (adjacency > 0).astype(float)
+    if getattr(cfg, "directed", False):  # the largest real part; the row sums bound it
+        if n <= _SPARSE_MIN:
+            return float(np.max(np.linalg.eigvals(pattern.toarray()).real))
+        return float(pattern.sum(axis=1).max())
     if n <= _SPARSE_MIN:
         return float(np.max(np.linalg.eigvalsh(pattern.toarray())))
     import scipy.sparse.linalg as sla

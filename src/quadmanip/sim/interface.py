@@ -54,8 +54,9 @@ class TeamState:
     def as_array(self) -> np.ndarray:
         """[q, q̇] side by side, (n, 2 n_dof), C-contiguous (the compiled kernels' layout,
         :class:`quadmanip.sim.layout.StateLayout`)."""
-        layout = layout_of(self.n_dof)
-        x = np.empty((self.n_agents, layout.width))
+        n, k = self.q.shape
+        layout = layout_of(k)
+        x = np.empty((n, layout.width))
         x[:, layout.q], x[:, layout.qd] = self.q, self.qd
         return x
 

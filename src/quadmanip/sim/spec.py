@@ -3,56 +3,35 @@
 :func:`quadmanip.scenario.build.run_spec` reads a validated Scenario once and produces a
 :class:`RunSpec`; :func:`quadmanip.sim.simulate.simulate_run` and
 :func:`quadmanip.sim.fast.build.build_fast_team` take it. The fault stages' settings are
-the ``[faults]`` table as the :class:`FaultConfig` protocol (read by attribute) with the
-values the scenario layer resolved (the seed, the checked actuator limits).
+the ``[faults]`` table as plain frozen data (:class:`~quadmanip.sim.fault_table.FaultTable`,
+built once from the validated section) with the values the scenario layer resolved (the
+seed, the checked actuator limits).
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
 
 from quadmanip.control.data import Gains
 from quadmanip.control.references import JointReference, SoftStart
+from quadmanip.control.trajectory import TrackingSettings
 from quadmanip.model.spec import AerialManipulatorSpec
+from quadmanip.sim.fault_table import FaultTable
 
-__all__ = ["FaultConfig", "FaultSettings", "RunSpec", "SolverSettings"]
-
-
-class FaultConfig(Protocol):
-    """What the fault stages read of a ``[faults]`` table (sim.faults, sim.fast.faults)."""
-
-    @property
-    def message_rate(self) -> float: ...
-    @property
-    def message_delay(self) -> float: ...
-    @property
-    def messages_active(self) -> bool: ...
-    @property
-    def noise_active(self) -> bool: ...
-    @property
-    def drop_probability(self) -> float: ...
-    @property
-    def sensing(self) -> Any: ...
-    @property
-    def wind(self) -> Any: ...
-    @property
-    def disturbance(self) -> Any: ...
-    @property
-    def edge_loss(self) -> Sequence[Any]: ...
-    @property
-    def agent_failure(self) -> Sequence[Any]: ...
+__all__ = ["FaultSettings", "FaultTable", "RunSpec", "SolverSettings"]
 
 
 @dataclass(frozen=True)
 class FaultSettings:
-    """The run's fault stages: the table, its resolved seed and the kernel they need."""
+    """The run's fault stages: the table (plain data, :class:`FaultTable`), its resolved
+    seed and the kernel they need."""
 
-    config: FaultConfig
+    config: FaultTable
     seed: int
     kernel: str  # "nominal", "faulty" or "faulty-sensed"
 
@@ -98,6 +77,8 @@ class RunSpec:
     faults: FaultSettings | None = None
     #: the law's own parameters by name (``[control.law_parameters]``); defaults elsewhere
     law_parameters: Mapping[str, tuple[float, ...]] = field(default_factory=dict)
+    #: formation tracking: a leader and/or a moving shape (None: the paper's consensus)
+    tracking: TrackingSettings | None = None
     source: Any = None  # carried into Result.scenario as given; the simulator never reads it
 
     @property

@@ -8,10 +8,13 @@ grid, the bisection that locates an event on a step's dense output, and the step
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterator, Mapping
+from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.integrate as si
+
+if TYPE_CHECKING:
+    from scipy.integrate import OdeSolver
 
 __all__ = [
     "SOLVERS",
@@ -23,13 +26,29 @@ __all__ = [
     "sample_times",
 ]
 
-SOLVERS: dict[str, type[si.OdeSolver]] = {
-    "LSODA": si.LSODA,
-    "BDF": si.BDF,
-    "Radau": si.Radau,
-    "RK45": si.RK45,
-    "DOP853": si.DOP853,
-}
+
+class SolverTable(Mapping[str, "type[OdeSolver]"]):
+    """SciPy's ODE solvers by name; ``scipy.integrate`` (~0.15 s) is imported on first use,
+    so what only imports this module (``quadmanip check``) does not pay for it."""
+
+    NAMES = ("LSODA", "BDF", "Radau", "RK45", "DOP853")
+
+    def __getitem__(self, name: str) -> type[OdeSolver]:
+        if name not in self.NAMES:
+            raise KeyError(name)
+        import scipy.integrate
+
+        solver: type[OdeSolver] = getattr(scipy.integrate, name)
+        return solver
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self.NAMES)
+
+    def __len__(self) -> int:
+        return len(self.NAMES)
+
+
+SOLVERS: Mapping[str, type[OdeSolver]] = SolverTable()
 
 
 Progress = Callable[[float], None]
@@ -73,20 +92,20 @@ class Stepper:
 
 
 class ScipyStepper(Stepper):
-    def __init__(self, solver: si.OdeSolver) -> None:
+    """A scipy ``OdeSolver``; ``t`` and ``y`` are plain attributes, refreshed after each
+    step (the loop reads them several times a step)."""
+
+    def __init__(self, solver: OdeSolver) -> None:
         self.solver = solver
-
-    @property
-    def t(self) -> float:  # type: ignore[override]
-        return float(self.solver.t)
-
-    @property
-    def y(self) -> np.ndarray:  # type: ignore[override]
-        return self.solver.y
+        self.t = float(solver.t)
+        self.y = solver.y
 
     def step(self) -> str | None:
-        msg = self.solver.step()
-        return None if self.solver.status != "failed" else str(msg)
+        solver = self.solver
+        msg = solver.step()
+        self.t = float(solver.t)
+        self.y = solver.y
+        return None if solver.status != "failed" else str(msg)
 
     def dense(self) -> Callable[[float], np.ndarray]:
         return self.solver.dense_output()

@@ -8,6 +8,7 @@ import scipy.sparse as sp
 
 from quadmanip.sim.fast.faults import FastFaults
 from quadmanip.sim.fast.team import FastTeam
+from quadmanip.sim.fast.tracking import TrackingStage
 from quadmanip.sim.setup import loop_rate, warn_if_rate_too_slow
 from quadmanip.sim.spec import RunSpec
 
@@ -44,6 +45,10 @@ def build_fast_team(run: RunSpec) -> tuple[FastTeam, np.ndarray, np.ndarray, sp.
     # fault model); the faults act from the run's start on.
     q0, qd0 = run.q0, run.qd0
     x0 = team.initial_state(q0, qd0) if continuous else np.concatenate([q0, qd0], axis=1)
+    if run.tracking is not None:  # a leader and/or a moving shape (issue 14)
+        delay = float(run.faults.config.message_delay) if run.faults is not None else 0.0
+        mass = float(team.mass_matrix(np.zeros(team.n_dof))[0, 0])  # M₁₁ = m I
+        team.tracking = TrackingStage(run.tracking, team, mass, run.gains.k_p, delay)
     if run.faults is not None:
         team.attach_faults(FastFaults(run.faults, team, run.rate, run.detection_radius))
     return team, x0, run.offsets, run.adjacency_a

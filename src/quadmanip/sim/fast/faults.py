@@ -25,61 +25,29 @@ call its hooks (``start``, ``advance``, ``observe``) as the reference integrator
 
 from __future__ import annotations
 
-from functools import lru_cache
 from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
 
-from quadmanip.model.spec import AerialManipulatorSpec
-from quadmanip.sim.fast import native, symbolic
+from quadmanip.sim.fast import symbolic
+from quadmanip.sim.fast.fault_kernels import motion_library, wind_library
 from quadmanip.sim.fast.messages import linear_blocks
-from quadmanip.sim.fast.vm import load_library
 from quadmanip.sim.faults.common import EPS, MAX_STALE_SLOTS
 from quadmanip.sim.faults.disturbance import AirFlow, Bodies, kernel_wind, make_disturbance
 from quadmanip.sim.faults.exchange import Drops, History, drop_changes, exchange_for
 from quadmanip.sim.faults.failures import FaultMonitor, Timeline, dead
 from quadmanip.sim.faults.report import fault_report
-from quadmanip.sim.faults.sensing import SensingNoise, sense_state
+from quadmanip.sim.faults.sensing import (
+    NOISE_POSITION,
+    NOISE_VELOCITY,
+    SensingNoise,
+    sense_state,
+)
 from quadmanip.sim.faults.wind import body_names, drag_coefficients
 from quadmanip.sim.monitor import Monitor
 from quadmanip.sim.signals import Actuation
 from quadmanip.sim.spec import FaultSettings
-
-
-@lru_cache(maxsize=8)
-def wind_library(spec: AerialManipulatorSpec, vm: bool = False) -> native.NativeLibrary:
-    """The compiled (cl_coms, cl_drag, cl_plant_wind) kernels of :func:`symbolic.wind_functions`."""
-
-    def build() -> tuple[list[Any], Any]:
-        return list(symbolic.wind_functions(spec)), None
-
-    return load_library(build, tag="cl_wind", robot=spec.name, vm=vm)
-
-
-@lru_cache(maxsize=8)
-def motion_library(spec: AerialManipulatorSpec, vm: bool = False) -> native.NativeLibrary:
-    """cl_com_velocity(q, q̇) -> the bodies' centre-of-mass velocities J_v,b q̇ (3 nb), for
-    a disturbance that reads them (a force passed in the wind's layout)."""
-
-    def build() -> tuple[list[Any], Any]:
-        import casadi as ca
-
-        from quadmanip.model.symbolic import symbolic_bodies
-
-        q, qd = ca.SX.sym("q", spec.n_dof), ca.SX.sym("qd", spec.n_dof)
-        coms = ca.vertcat(*[b.com for b in symbolic_bodies(spec, q)])
-        vel = ca.Function(
-            "cl_com_velocity",
-            [q, qd],
-            [ca.jacobian(coms, q) @ qd],
-            ["q", "qd"],
-            ["velocity"],
-            {"cse": True},
-        )
-        return [vel], None
-
-    return load_library(build, tag="cl_motion", robot=spec.name, vm=vm)
 
 
 def _remove(
@@ -108,6 +76,7 @@ class FastFaults:
         self.seed = settings.seed
         n = self.n = team.n
         self.n_dof = team.n_dof
+        self.layout = team.layout  # the state's columns (quadmanip.sim.layout)
         self.sampled = rate is not None
         self.rate = float(rate) if rate is not None else float(cfg.message_rate)
         self.delay = float(cfg.message_delay)
@@ -163,7 +132,7 @@ class FastFaults:
         self.hold = np.zeros((n, 3))
         self._started = False
         self._corrections: dict[Any, tuple[Any, Any]] = {}
-        self._dense_cache: dict[bytes, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._dense_cache: dict[bytes, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
         self._times_memo: tuple[float, np.ndarray] | None = None
         self.k2 = np.asarray(team.k2, dtype=float)
         self.lam = np.asarray(team.lambda_alpha, dtype=float)
@@ -204,7 +173,7 @@ class FastFaults:
     def advance(self, t: float, x: np.ndarray) -> None:
         """Apply every fault due by t; sampled runs: record x and forget what no message
         can reach any more."""
-        if self.timeline.advance(t, x[:, 0:3]) or not self._started:
+        if self.timeline.advance(t, x[:, self.layout.position]) or not self._started:
             self._started = True
             self._apply_phase()
         if self.history is not None and self.sampled:
@@ -276,8 +245,8 @@ class FastFaults:
         if self.noise is not None:
             f[:, 0:9] = self.noise(t)
         if self.wind is not None:
-            nb, k = self.nb, self.n_dof
-            wind, drag = self._kernel_wind(t, x[:, :k], x[:, k : 2 * k])
+            nb = self.nb
+            wind, drag = self._kernel_wind(t, *self.layout.split(x))
             f[:, 10 : 10 + 3 * nb] = wind
             f[:, 10 + 3 * nb :] = drag
         return f
@@ -328,32 +297,43 @@ class FastFaults:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(p̂, v̂, ŝ_α) that the agents ``rows`` (None: all) estimated at tm and sent."""
         assert self.history is not None
-        k = self.n_dof
+        lay = self.layout
         xm = self.history.at(tm, t, x)
         if rows is not None:
             xm = xm[rows]
-        pos, vel = xm[:, 0:3], xm[:, k : k + 3]
+        pos, vel = xm[:, lay.position], xm[:, lay.velocity]
         if self.noise is not None:
             z = self.noise(tm)
             if rows is not None:
                 z = z[rows]
-            pos, vel = pos + z[:, 0:3], vel + z[:, 6:9]
+            pos, vel = pos + z[:, NOISE_POSITION], vel + z[:, NOISE_VELOCITY]
         alpha_d, alpha_d_rate, _ = self.team.reference(max(tm, 0.0))
         if rows is not None:
             alpha_d, alpha_d_rate = alpha_d[rows], alpha_d_rate[rows]
-        slide = (xm[:, k + 6 : 2 * k] - alpha_d_rate) + self.lam * (xm[:, 6:k] - alpha_d)
+        slide = (xm[:, lay.joint_rates] - alpha_d_rate) + self.lam * (xm[:, lay.joints] - alpha_d)
         return pos, vel, slide
 
-    def _dense_links(self, sel: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The (n, n) weights of A, B and the arm coupling on the links ``sel`` (cached)."""
+    def _dense_links(
+        self, sel: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(W_pos, W_rest, W_pos + W_rest, arm) of the links ``sel``, dense (cached): the
+        blocks of :func:`linear_blocks` of their weights, so that (s W_pos + W_rest)
+        (x̂_t − x̂_s) takes off what the stale links add to w (their arm part at a fixed
+        α_d; the sum for s = 1, one product), and the links' arm coupling (n, n)."""
         key = sel.tobytes()
         hit = self._dense_cache.get(key)
         if hit is None:
             n = self.n
+            shape = (n, n)
             i, j = self.link_i[sel], self.link_j[sel]
-            hit = (np.zeros((n, n)), np.zeros((n, n)), np.zeros((n, n)))
-            for out, weight in zip(hit, (self.a_e, self.b_e, self.arm_e), strict=True):
-                out[i, j] = weight[sel]
+            a_st = sp.csr_matrix((self.a_e[sel], (i, j)), shape=shape)
+            b_st = sp.csr_matrix((self.b_e[sel], (i, j)), shape=shape)
+            arm_st = sp.csr_matrix((self.arm_e[sel], (i, j)), shape=shape)
+            w_pos, w_rest = linear_blocks(
+                a_st, b_st, -arm_st, self.n_dof, self.team.width, self.k2, self.lam
+            )
+            pos_d, rest_d = w_pos.toarray(), w_rest.toarray()
+            hit = (pos_d, rest_d, pos_d + rest_d, arm_st.toarray())
             if len(self._dense_cache) > 256:
                 self._dense_cache.clear()
             self._dense_cache[key] = hit
@@ -371,16 +351,13 @@ class FastFaults:
         """w_i −= s a_ij (p̂_j(t) − p̂_j(s_ij)) + b_ij (v̂_j(t) − v̂_j(s_ij)) and the arm's
         K²_α a_ij (ŝ_j(s_ij) − ŝ_j(t)) added, over the stale links."""
         k, n = self.n_dof, self.n
-        alpha_d, alpha_d_rate, _ = self.team.reference(t)
-        p_now, v_now = xs[:, 0:3], xs[:, k : k + 3]
-        s_now = (xs[:, k + 6 : 2 * k] - alpha_d_rate) + self.lam * (xs[:, 6:k] - alpha_d)
-        if self.team.dense_graphs:  # small teams: dense products over all agents
-            for tm, sel in groups:
-                a, b, arm = self._dense_links(sel)
-                pos, vel, slide = self._held(tm, t, x, None)
-                w[:, 0:3] -= scale * (a @ (p_now - pos)) + b @ (v_now - vel)
-                w[:, 3:] += self.k2 * (arm @ (slide - s_now))
+        if self.team.dense_graphs:  # small teams: one dense product per group
+            self._correct_dense(t, x, xs, w, scale, groups)
             return
+        alpha_d, alpha_d_rate, _ = self.team.reference(t)
+        lay = self.layout
+        p_now, v_now = xs[:, lay.position], xs[:, lay.velocity]
+        s_now = (xs[:, lay.joint_rates] - alpha_d_rate) + self.lam * (xs[:, lay.joints] - alpha_d)
         idx = np.concatenate([sel for _, sel in groups])
         src, dst = self.link_j[idx], self.link_i[idx]
         held = np.empty((idx.size, 6 + (k - 6)))  # p̂, v̂, ŝ_α as the receivers hold them
@@ -399,6 +376,29 @@ class FastFaults:
             )
         for j in range(k - 6):
             w[:, 3 + j] += self.k2[j] * np.bincount(dst, ds[:, j], n)
+
+    def _correct_dense(
+        self,
+        t: float,
+        x: np.ndarray,
+        xs: np.ndarray,
+        w: np.ndarray,
+        scale: float,
+        groups: list[tuple[float, np.ndarray]],
+    ) -> None:
+        """:meth:`_correct` for small teams: w += (s W_pos + W_rest)(x̂(t) − x̂(s_ij)) over
+        each group's links, plus K²_α a_ij (Δα̇_d + Λ_α Δα_d) where α_d moved since."""
+        assert self.history is not None
+        now = self.team.reference(t)
+        for tm, sel in groups:
+            w_pos, w_rest, w_one, arm = self._dense_links(sel)
+            held = self.sensed(tm, self.history.at(tm, t, x))
+            d = (xs - held).reshape(-1)
+            w += (w_one @ d if scale == 1.0 else scale * (w_pos @ d) + w_rest @ d).reshape(w.shape)
+            then = self.team.reference(max(tm, 0.0))
+            if then[2] is not now[2] and not np.array_equal(then[2], now[2]):
+                moved = (now[1] - then[1]) + self.lam * (now[0] - then[0])
+                w[:, 3:] += self.k2 * (arm @ moved)
 
     def jacobian_correction(self, t: float, scale: float, dense: bool) -> Any:
         """What ∂w/∂x loses or gains under faults: the stale links' coupling blocks (the
@@ -441,7 +441,7 @@ class FastFaults:
         """integrate.run_sampled's RK4 sub-steps under held commands, with the drag."""
         thrust = np.ascontiguousarray(act.rotor_thrusts, dtype=float)
         torque = np.ascontiguousarray(act.joint_torques, dtype=float)
-        n, k = self.n, self.n_dof
+        n = self.n
         if self.uniform_wind:  # one compiled RK4 step per sub-step, the wind at its stages
             x = np.ascontiguousarray(x, dtype=float)
             hh = np.array([h])
@@ -456,7 +456,7 @@ class FastFaults:
 
         def deriv(y: np.ndarray, ts: float) -> np.ndarray:
             y = np.ascontiguousarray(y)
-            wind, drag = self._kernel_wind(ts, y[:, :k], y[:, k : 2 * k])
+            wind, drag = self._kernel_wind(ts, *self.layout.split(y))
             arrays = (y, thrust, torque, wind, drag)
             return self._plant.call_block(n, arrays, [v.ctypes.data for v in arrays])
 

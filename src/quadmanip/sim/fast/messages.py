@@ -19,6 +19,7 @@ import scipy.sparse as sp
 from quadmanip.control.references import SoftStart
 from quadmanip.sim.fast.graphs import laplacian
 from quadmanip.sim.fast.pairs import Pairs
+from quadmanip.sim.layout import JOINTS, POSITION
 
 
 def linear_blocks(
@@ -139,7 +140,7 @@ class MessageTerms:
             w_mat, const = self._linear_part(scale, alpha_d, alpha_d_rate)
             w = (w_mat @ x.reshape(-1) + const).reshape(self.n, self.m)
             if self.avoidance is not None:
-                w[:, 0:3] -= self.avoidance_gradient(q[:, 0:3], pairs, t, qd[:, 0:3])
+                w[:, 0:3] -= self.avoidance_gradient(q[:, POSITION], pairs, t, qd[:, POSITION])
             return w
         return self._explicit_messages(scale, q, qd, alpha_d, alpha_d_rate, pairs, t)
 
@@ -154,15 +155,15 @@ class MessageTerms:
         t: float = 0.0,
     ) -> np.ndarray:
         """w term by term, as control.position/manipulator write them (sparse for large n)."""
-        positions, velocities = q[:, 0:3], qd[:, 0:3]
+        positions, velocities = q[:, POSITION], qd[:, POSITION]
         w = np.empty((self.n, self.m))
         consensus = self._lap_a @ (positions - self.offsets)
         grad = (
             self.avoidance_gradient(positions, pairs, t, velocities) if pairs is not None else 0.0
         )
         w[:, 0:3] = -grad - scale * consensus - self._lap_b @ velocities
-        ref_rate = -self.lambda_alpha * (q[:, 6:] - alpha_d) + alpha_d_rate
-        w[:, 3:] = self.k2 * (self._arm @ (qd[:, 6:] - ref_rate))
+        ref_rate = -self.lambda_alpha * (q[:, JOINTS] - alpha_d) + alpha_d_rate
+        w[:, 3:] = self.k2 * (self._arm @ (qd[:, JOINTS] - ref_rate))
         return w
 
     def _linear_part(

@@ -2,9 +2,9 @@
 
 CasADi writes C for each per-agent function; we append, for every function ``f``, a
 wrapper ``batch_f(n, in0, stride0, in1, stride1, …, out0, …)`` that runs ``f`` on agent
-0 … n−1 (an input with stride 0 is shared by all agents, e.g. the gains), optionally
-split over threads with OpenMP. ``plant_step`` also gets ``batch_rk4(n, x, thrust,
-torque, h, substeps, x_out)`` that takes several RK4 sub-steps per agent in C.
+0 … n−1 (an input with stride 0 is shared by all agents, e.g. the gains), split over
+threads with OpenMP for large batches (:mod:`.threads`). ``plant_step`` also gets
+``batch_rk4(n, x, thrust, torque, h, substeps, x_out)``: several RK4 sub-steps per agent.
 
 The library is compiled once with the system C compiler into the cache folder of
 :mod:`quadmanip.model.compiled`, named by a hash of the C file itself (with the compiler,
@@ -32,6 +32,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -47,6 +48,8 @@ from quadmanip.model.compiled import (
     read_index,
     write_index,
 )
+from quadmanip.sim.fast import threads
+from quadmanip.sim.fast.loopkernel import LOOP_SYMBOL, team_loop_source
 
 CFLAGS = ("-O2", "-fPIC", "-shared", "-fno-math-errno")
 #: Tuned for the machine that compiles (FMA, AVX): the plant's RK4 step runs 1.7x faster
@@ -86,8 +89,15 @@ def _cpu_tag() -> str:
     return "" if os.environ.get("QUADMANIP_PORTABLE") else _cpu_identity()
 
 
-#: Agents per batch from which the C loop is split over OpenMP threads.
-PARALLEL_MIN_AGENTS = 512
+#: quadmanip_team_loop's argument types (loopkernel.team_loop_source), one letter each
+#: (p: a pointer, passed as an address; i: long long; d: double), in its C order: n, x, z,
+#: mem | k0, k1, last | scale, ref, c_rest (each with its stride), c_pos | W_pos, W_rest as
+#: CSR | par, rate_on, blend | avoid, R², r² | h, sub, bound, flip, r² of the collision
+#: check | ctl_log, x_log, min_d2, reached, steps.
+LOOP_ARGTYPES = [
+    {"p": ctypes.c_void_p, "i": ctypes.c_longlong, "d": ctypes.c_double}[c]
+    for c in "ipppiiipipipippppppppididddidddppppp"
+]
 
 
 class NativeUnavailable(RuntimeError):
@@ -116,7 +126,7 @@ def _wrapper(fun: ca.Function) -> str:
     return f"""
 CASADI_SYMBOL_EXPORT int batch_{name}({", ".join(params)}) {{
   int status = 0;
-  #pragma omp parallel for schedule(static) reduction(|:status) if(n >= {PARALLEL_MIN_AGENTS})
+  {threads.parallel_for("n")}
   for (long long a = 0; a < n; ++a) {{
     const casadi_real* arg[{max(fun.sz_arg(), 1)}] = {{0}};
     casadi_real* res[{max(fun.sz_res(), 1)}] = {{0}};
@@ -138,7 +148,7 @@ def _rk4_wrapper(fun: ca.Function) -> str:
 CASADI_SYMBOL_EXPORT int batch_rk4(long long n, const double* x, const double* thrust,
     const double* torque, double h, long long substeps, double* x_out) {{
   int status = 0;
-  #pragma omp parallel for schedule(static) reduction(|:status) if(n >= {PARALLEL_MIN_AGENTS})
+  {threads.parallel_for("n * substeps")}
   for (long long a = 0; a < n; ++a) {{
     const casadi_real* arg[{max(fun.sz_arg(), 4)}] = {{0}};
     casadi_real* res[{max(fun.sz_res(), 1)}] = {{0}};
@@ -169,14 +179,18 @@ def library_source(functions: Sequence[ca.Function], rk4: ca.Function | None, ta
     """The whole C file of a library: CasADi's code for ``functions`` and our batch loops."""
     source = generate_c(list(functions), tag)
     # The generated file ends its extern "C" block; our wrappers go after it.
+    source += threads.parallel_source()
     source += "\n".join(_wrapper(f) for f in functions)
     if rk4 is not None:
         source += _rk4_wrapper(rk4)
+    # a sampled library's small-team loop, when its pieces are there (loopkernel.py)
+    source += team_loop_source({f.name(): f for f in functions})
     return source
 
 
 def library_flags(cc: str) -> list[str]:
-    return [*compile_flags(), *(["-fopenmp"] if _use_openmp(cc) else [])]
+    openmp = threads.openmp_requested() and threads.openmp_available(cc)
+    return [*compile_flags(), *(["-fopenmp"] if openmp else [])]
 
 
 def library_digest(source: str, cc: str) -> str:
@@ -196,7 +210,7 @@ def library_index_name(tag: str, key: str, cc: str) -> str:
 
     No subprocess: the compiler by its fingerprint, OpenMP by whether it was asked for.
     """
-    openmp = "openmp" if os.environ.get("QUADMANIP_OPENMP") else ""
+    openmp = "openmp" if threads.openmp_requested() else ""
     flags = " ".join([*compile_flags(), openmp])
     return index_name(tag, key, compiler_fingerprint(cc), flags, _cpu_tag())
 
@@ -228,26 +242,6 @@ def _compile(source: str, cc: str, target: Path) -> None:
         staged = target.with_suffix(f".{os.getpid()}.tmp")
         shutil.copyfile(partial, staged)
         os.replace(staged, target)
-
-
-_OPENMP: dict[str, bool] = {}
-
-
-def _use_openmp(cc: str) -> bool:
-    """OpenMP only on request (QUADMANIP_OPENMP=1): on a shared or loaded machine the
-    threads' barriers cost more than they save (measured, docs/performance.md)."""
-    if not os.environ.get("QUADMANIP_OPENMP"):
-        return False
-    if cc not in _OPENMP:
-        with tempfile.TemporaryDirectory() as tmp:
-            src = Path(tmp, "omp.c")
-            src.write_text("#include <omp.h>\nint f(void){return omp_get_max_threads();}\n")
-            res = subprocess.run(
-                [cc, "-fopenmp", "-fPIC", "-shared", str(src), "-o", str(Path(tmp, "omp.so"))],
-                capture_output=True,
-            )
-            _OPENMP[cc] = res.returncode == 0
-    return _OPENMP[cc]
 
 
 @dataclass(frozen=True)
@@ -306,8 +300,8 @@ class BatchFunction:
     (``info.pattern_out[o]`` gives their (rows, cols)).
     """
 
-    def __init__(self, lib: ctypes.CDLL, info: FunctionInfo) -> None:
-        self.info = info
+    def __init__(self, lib: ctypes.CDLL, info: FunctionInfo, switch: threads.Switch) -> None:
+        self.info, self._switch, self._chooser = info, switch, threads.Chooser()
         self.name = info.name
         self.nnz_in, self.nnz_out = info.nnz_in, info.nnz_out
         self.offsets = np.concatenate([[0], np.cumsum(self.nnz_out)]).astype(int)
@@ -352,7 +346,7 @@ class BatchFunction:
             args += [ptr, 0 if a.ndim == 1 else a.shape[1]]
         block = np.empty((n, self.width_out))
         args += [block.ctypes.data, self.width_out]
-        status = self._c(*args)
+        status = self._switch.run(self._chooser, n, lambda: self._c(*args))
         if status:
             raise RuntimeError(f"{self.name}: the compiled function failed ({status})")
         return block
@@ -409,8 +403,18 @@ class NativeLibrary:
         else:
             target, infos, has_rk4 = loaded
         self.path = target
-        self._lib = ctypes.CDLL(str(target))
-        self.functions = {i.name: BatchFunction(self._lib, i) for i in infos}
+        with threads.passive_waits():  # idle OpenMP threads sleep (threads.py)
+            self._lib = ctypes.CDLL(str(target))
+        configure = getattr(self._lib, threads.PARALLEL_SYMBOL)
+        configure.restype, configure.argtypes = ctypes.c_int, [ctypes.c_int, ctypes.c_longlong]
+        use = getattr(self._lib, threads.USE_SYMBOL)
+        use.restype, use.argtypes = ctypes.c_int, [ctypes.c_int]
+        self._switch = threads.switch_for(str(target), configure, use)
+        self._rk4_chooser = threads.Chooser()
+        self.functions = {i.name: BatchFunction(self._lib, i, self._switch) for i in infos}
+        self.openmp = False  #: built with OpenMP: large batch calls split over threads
+        self.threads = 1  #: the threads a large batch call gets (1: serial)
+        threads.track(self)  # the process's thread count (threads.set_threads)
         self._rk4 = None
         if has_rk4:
             c = self._lib.batch_rk4
@@ -425,6 +429,16 @@ class NativeLibrary:
                 ctypes.c_void_p,
             ]
             self._rk4 = c
+        #: the small-team sampled loop (loopkernel.LOOP_SYMBOL), None if not in the library
+        self.team_loop: Any = None
+        try:
+            loop = getattr(self._lib, LOOP_SYMBOL)
+        except AttributeError:
+            loop = None
+        if loop is not None:
+            loop.restype = ctypes.c_int
+            loop.argtypes = LOOP_ARGTYPES
+            self.team_loop = loop
 
     @staticmethod
     def _from_index(entry: str | None) -> tuple[Path, list[FunctionInfo], bool] | None:
@@ -440,6 +454,17 @@ class NativeLibrary:
     def __getitem__(self, name: str) -> BatchFunction:
         return self.functions[name]
 
+    def set_threads(
+        self, count: int, min_work: int = threads.PARALLEL_MIN_WORK, adaptive: bool = True
+    ) -> int:
+        """Split batch calls of ``min_work`` agent evaluations or more over ``count``
+        threads (1: serial; ``adaptive``: where timing says it pays, threads.Chooser);
+        returns the threads such a call gets (1 where built without OpenMP). For every
+        library of the process: :func:`quadmanip.sim.fast.threads.set_threads`."""
+        self.threads = self._switch.set(count, min_work, adaptive)
+        self.openmp = self._switch.openmp
+        return self.threads
+
     def rk4(
         self,
         x: np.ndarray,
@@ -454,15 +479,11 @@ class NativeLibrary:
         x = np.ascontiguousarray(x, dtype=np.float64)
         thrust = np.ascontiguousarray(thrust, dtype=np.float64)
         torque = np.ascontiguousarray(torque, dtype=np.float64)
-        out = np.empty_like(x)
-        status = self._rk4(
-            x.shape[0],
-            x.ctypes.data,
-            thrust.ctypes.data,
-            torque.ctypes.data,
-            float(h),
-            int(substeps),
-            out.ctypes.data,
+        out, n, sub = np.empty_like(x), x.shape[0], int(substeps)
+        pointers = (x.ctypes.data, thrust.ctypes.data, torque.ctypes.data)
+        call = self._rk4
+        status = self._switch.run(
+            self._rk4_chooser, n * sub, lambda: call(n, *pointers, float(h), sub, out.ctypes.data)
         )
         if status:
             raise RuntimeError(f"plant step: the compiled function failed ({status})")

@@ -78,6 +78,7 @@ class PairTerms:
     _pair_i: np.ndarray
     _pair_j: np.ndarray
     _incidence: np.ndarray
+    _neg_incidence: np.ndarray
     #: sensing range below R (None: every agent within R is sensed)
     reach: float | None = None
     #: agents that do no avoidance of their own (None: all do)
@@ -95,6 +96,8 @@ class PairTerms:
             self._incidence = np.zeros((i.size, self.n))
             self._incidence[np.arange(i.size), i] = 1.0
             self._incidence[np.arange(i.size), j] = -1.0
+            # −E: −Σ_j f_ij = (−E)ᵀ f in one product, the same bits as Eᵀ (−f)
+            self._neg_incidence = -self._incidence
 
     def pairs(self, positions: np.ndarray) -> Pairs:
         """Pairs i < j with d²: every pair for a small team (the potential is zero beyond
@@ -144,17 +147,25 @@ class PairTerms:
             self.safety = ArtificialPotential(*self.avoidance)
         return self.safety
 
-    def _view(self, pairs: Pairs, positions: np.ndarray) -> PairView:
-        """What the pairs' agents know of each other (built once per evaluation)."""
-        if pairs.view is None:
-            flt = self._filter()
-            velocities = pairs.velocities if flt is not None and flt.reads_velocity else None
-            if velocities is None and flt is not None and flt.reads_velocity:
-                velocities = np.zeros_like(positions)
-            pairs.view = pair_view(
+    def _view(
+        self, pairs: Pairs, positions: np.ndarray, flt: SafetyFilter | None = None
+    ) -> PairView:
+        """What the pairs' agents know of each other (built once per evaluation) for
+        ``flt`` (default: the team's filter)."""
+        view = pairs.view
+        if view is None:
+            if flt is None:
+                flt = self._filter()
+            velocities = None
+            if flt is not None and flt.reads_velocity:
+                velocities = pairs.velocities
+                if velocities is None:
+                    velocities = np.zeros_like(positions)
+            view = pair_view(
                 pairs.t, pairs.i, pairs.j, positions, velocities, diff=pairs.diff, d2=pairs.d2
             )
-        return pairs.view
+            pairs.view = view
+        return view
 
     def _fade(self, pairs: Pairs) -> tuple[np.ndarray, np.ndarray] | None:
         """A sensing range's detection factor per pair and its slope df/dd (None: no range)."""
@@ -176,29 +187,32 @@ class PairTerms:
         those of the potential's own code to the last bit.
         """
         n = positions.shape[0]
-        flt = self._filter()
+        flt = self.safety if self.safety is not None else self._filter()
         if flt is None or pairs.i.size == 0:
             return np.zeros((n, 3))
         pairs.t, pairs.velocities, pairs.view = t, velocities, None
         if pairs.complete and pairs.d2.min() >= self.search_radius * self.search_radius:
             return np.zeros((n, 3))  # nobody within the filter's radius
-        push = np.asarray(flt.pair_force(self._view(pairs, positions)), dtype=float)
-        if push.shape != (pairs.i.size, 3):
-            raise ValueError(
-                f"avoidance.kind: the safety filter's pair_force returned shape "
-                f"{push.shape} for {pairs.i.size} pairs; it must be (P, 3)"
-            )
-        force = -push  # exactly the potential's c (p_i − p_j)
-        fade = self._fade(pairs)
-        if fade is not None:
-            force = force * fade[0][:, None]
+        push = flt.pair_force(self._view(pairs, positions, flt))
+        shape = (pairs.i.size, 3)
+        if push.__class__ is not np.ndarray or push.dtype != np.float64 or push.shape != shape:
+            push = np.asarray(push, dtype=float)
+            if push.shape != shape:
+                raise ValueError(
+                    f"avoidance.kind: the safety filter's pair_force returned shape "
+                    f"{push.shape} for {pairs.i.size} pairs; it must be (P, 3)"
+                )
+        if self.reach is not None:  # a sensing range's detection factor
+            push = push * range_fade(np.sqrt(pairs.d2), self.reach)[0][:, None]
+        # the gradient is −push on i and +push on j (for the potential: c (p_i − p_j) on i,
+        # eq. 44); negating the incidence instead of the forces gives the same bits
         if pairs.complete:
-            grad = self._incidence.T @ force  # eq. (44): +force on i, −force on j
+            grad = self._neg_incidence.T @ push
         else:
             grad = np.empty((n, 3))
             for axis in range(3):
-                f = force[:, axis]
-                grad[:, axis] = np.bincount(pairs.i, f, n) - np.bincount(pairs.j, f, n)
+                f = push[:, axis]
+                grad[:, axis] = np.bincount(pairs.j, f, n) - np.bincount(pairs.i, f, n)
         if self.mute is not None:
             grad[self.mute] = 0.0
         return grad
@@ -252,9 +266,9 @@ class PairTerms:
                 ("jj", -wj * blocks),
                 ("ji", wj * blocks),
             ):
-                np.add.at(
-                    out, flat[key].ravel() + shift, np.broadcast_to(value, blocks.shape).ravel()
-                )
+                if value.shape != blocks.shape:  # a muted agent's row weights
+                    value = np.broadcast_to(value, blocks.shape)
+                np.add.at(out, flat[key].ravel() + shift, value.ravel())
 
     def hessian_sparse(self, positions: np.ndarray, pairs: Pairs) -> sp.csr_matrix:
         """∂w_f/∂x from the filter: +B_ij off the diagonal, −Σ_j B_ij on it (positions, and

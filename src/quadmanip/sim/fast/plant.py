@@ -15,7 +15,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from quadmanip.model.actuation import mixer_matrix
+from quadmanip.model.actuation import quadrotor_mixer
 from quadmanip.model.lean import lean_terms
 from quadmanip.model.spec import AerialManipulatorSpec
 from quadmanip.model.symbolic import (
@@ -36,8 +36,8 @@ __all__ = [
 
 
 def mixer(spec: AerialManipulatorSpec) -> np.ndarray:
-    """Ω of eq. (35), as AerialManipulator.mixer (its pseudo-inverse by np.linalg.pinv too)."""
-    return mixer_matrix(spec.quadrotor.arm_length, spec.quadrotor.drag_factor)
+    """Ω of eq. (35) for the spec's rotor layout, as AerialManipulator.mixer."""
+    return quadrotor_mixer(spec.quadrotor)
 
 
 def cholesky_solve(m: ca.SX, b: ca.SX) -> ca.SX:
@@ -118,7 +118,7 @@ def wind_functions(spec: AerialManipulatorSpec) -> tuple[ca.Function, ...]:
     q, qd = ca.SX.sym("q", k), ca.SX.sym("qd", k)
     wind, drag = ca.SX.sym("wind", 3 * nb), ca.SX.sym("drag", nb)
     x = ca.SX.sym("x", 2 * k)
-    thrust, torque = ca.SX.sym("thrust", 4), ca.SX.sym("torque", p)
+    thrust, torque = ca.SX.sym("thrust", spec.quadrotor.n_rotors), ca.SX.sym("torque", p)
     opts = {"cse": True}
     coms = ca.Function(
         "cl_coms",

@@ -17,13 +17,16 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from quadmanip.sim.fast.team import Pairs
+from quadmanip.sim.layout import POSITION, layout_of
 from quadmanip.sim.result import Event
 from quadmanip.sim.signals import Signals
+
+if TYPE_CHECKING:  # the type only: importing the team would load its kernels and SciPy
+    from quadmanip.sim.fast.team import Pairs
 
 SERIES = (
     "time",
@@ -37,6 +40,8 @@ SERIES = (
 )
 #: A streamed run keeps at most about this many bytes of samples in memory.
 CHUNK_BYTES = 64 * 2**20
+#: output.stream = "auto" streams when the log would take more than this in memory.
+AUTO_STREAM_BYTES = 256 * 2**20
 
 
 @dataclass
@@ -74,6 +79,7 @@ class Recorder:
         safe_distance: float,
         sink: Any = None,
         chunk_result: Callable[[dict[str, np.ndarray], PairStats], Any] | None = None,
+        rotors: int = 4,
     ) -> None:
         self.n, self.width, self.n_dof, self.p = n, width, n_dof, p
         self.safe_distance = safe_distance
@@ -85,10 +91,10 @@ class Recorder:
         self.time = np.empty(rows)
         self.state = np.empty((rows, n, width))
         self.euler_desired = np.empty((rows, n, 3))
-        self.rotor_thrusts = np.empty((rows, n, 4))
+        self.rotor_thrusts = np.empty((rows, n, rotors))
         self.joint_torques = np.empty((rows, n, p))
         self.joint_targets = np.empty((rows, n, p))
-        self.saturated = np.empty((rows, n, 4), dtype=bool)
+        self.saturated = np.empty((rows, n, rotors), dtype=bool)
         self.joint_saturated = np.empty((rows, n, p), dtype=bool)
         self.pair_stats = PairStats(
             np.full(capacity, np.nan), np.full((capacity, 2), -1, dtype=np.int64)
@@ -149,16 +155,19 @@ class Recorder:
         ps = self.pair_stats
         if pairs.d2.size:
             c = pairs.closest()
-            ps.min_distance[k] = math.sqrt(pairs.d2[c])
+            d2_min = float(pairs.d2[c])
+            ps.min_distance[k] = math.sqrt(d2_min)
             ps.min_pair[k] = (pairs.i[c], pairs.j[c])
             r2 = self.safe_distance * self.safe_distance
-            for idx in np.flatnonzero(pairs.d2 <= r2):
-                ps.close.append((k, int(pairs.i[idx]), int(pairs.j[idx]), math.sqrt(pairs.d2[idx])))
-        elif np.all(np.isfinite(x[:, 0:3])):
+            if not d2_min > r2:  # else no pair is within r (the usual sample); NaN: search
+                for idx in np.flatnonzero(pairs.d2 <= r2):
+                    d = math.sqrt(pairs.d2[idx])
+                    ps.close.append((k, int(pairs.i[idx]), int(pairs.j[idx]), d))
+        elif np.all(np.isfinite(x[:, POSITION])):
             from scipy.spatial import cKDTree
 
-            tree = pairs.tree if pairs.tree is not None else cKDTree(x[:, 0:3])
-            d, idx = tree.query(x[:, 0:3], k=2)
+            tree = pairs.tree if pairs.tree is not None else cKDTree(x[:, POSITION])
+            d, idx = tree.query(x[:, POSITION], k=2)
             i = int(np.argmin(d[:, 1]))
             j = int(idx[i, 1])
             ps.min_distance[k] = float(d[i, 1])
@@ -187,18 +196,17 @@ class Recorder:
         Keys: time, q, qd, euler_desired, rotor_thrusts, joint_torques, joint_targets,
         saturated, joint_saturated.
         """
-        k = self.n_dof
+        layout = layout_of(self.n_dof)  # the state's [q, q̇] columns
         if self.sink is None:
             out: dict[str, Any] = self._window()
-            state = out.pop("state")
-            out["q"], out["qd"] = state[:, :, :k], state[:, :, k : 2 * k]
+            out["q"], out["qd"] = layout.split(out.pop("state"))
         else:
             self.flush()
             out = dict(self.sink.finish())
             if "q" not in out:  # nothing was logged
                 empty = self._window()
-                state = empty.pop("state")
-                out = {**empty, "q": state[:, :, :k], "qd": state[:, :, k : 2 * k]}
+                q, qd = layout.split(empty.pop("state"))
+                out = {**empty, "q": q, "qd": qd}
         count = self.count
         ps = self.pair_stats
         ps.min_distance, ps.min_pair = ps.min_distance[:count], ps.min_pair[:count]

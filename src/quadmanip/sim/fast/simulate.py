@@ -11,8 +11,10 @@ import numpy as np
 
 from quadmanip.control.laws import make_law
 from quadmanip.sim.fast.build import build_fast_team, check_control_rate_fast
+from quadmanip.sim.fast.record import AUTO_STREAM_BYTES as AUTO_STREAM_BYTES  # re-exported
 from quadmanip.sim.fast.record import PairStats, Recorder, sample_bytes
 from quadmanip.sim.fast.run import run_continuous_fast, run_sampled_fast, sampled_log_count
+from quadmanip.sim.layout import layout_of
 from quadmanip.sim.monitor import Monitor
 from quadmanip.sim.result import Result
 from quadmanip.sim.spec import RunSpec
@@ -21,8 +23,6 @@ from quadmanip.sim.stepping import Progress, sample_times
 #: Up to this many agents the Result carries the dense adjacency (as the reference path);
 #: above, a scipy.sparse matrix (n × n dense would be 800 MB at n = 10,000).
 DENSE_ADJACENCY_MAX = 2000
-#: output.stream = "auto" streams when the log would take more than this in memory.
-AUTO_STREAM_BYTES = 256 * 2**20
 
 
 def log_capacity(duration: float, rate: float | None, sample_dt: float) -> int:
@@ -48,8 +48,13 @@ def estimated_log_bytes(
     return log_capacity(duration, rate, sample_dt) * sample_bytes(n_agents, width, n_joints)
 
 
-def simulate_fast(run: RunSpec, progress: Progress | None = None, sink: Any = None) -> Result:
+def simulate_fast(
+    run: RunSpec, progress: Progress | None = None, sink: Any = None, plant: Any = None
+) -> Result:
     """As :func:`quadmanip.sim.simulate.simulate_run`, on compiled kernels (the same Result).
+
+    ``plant``: a :class:`~quadmanip.sim.interface.Plant` for the sampled loop (None: the
+    team's compiled one; a continuous run takes none).
 
     ``sink`` (e.g. :class:`quadmanip.io.stream.TrajectoryStream`) receives the logged
     samples chunk by chunk; the Result's series are then read back lazily from it.
@@ -68,10 +73,10 @@ def simulate_fast(run: RunSpec, progress: Progress | None = None, sink: Any = No
         q=np.zeros((0, n, team.n_dof)),
         qd=np.zeros((0, n, team.n_dof)),
         euler_desired=np.zeros((0, n, 3)),
-        rotor_thrusts=np.zeros((0, n, 4)),
+        rotor_thrusts=np.zeros((0, n, team.spec.quadrotor.n_rotors)),
         joint_torques=np.zeros((0, n, team.p)),
         joint_targets=np.zeros((0, n, team.p)),
-        saturated=np.zeros((0, n, 4), dtype=bool),
+        saturated=np.zeros((0, n, team.spec.quadrotor.n_rotors), dtype=bool),
         status="running",
         events=[],
         wall_time=0.0,
@@ -85,13 +90,12 @@ def simulate_fast(run: RunSpec, progress: Progress | None = None, sink: Any = No
     )
 
     def chunk_result(series: dict[str, np.ndarray], stats: PairStats) -> Result:
-        k = team.n_dof
-        state = series["state"]
+        q, qd = layout_of(team.n_dof).split(series["state"])
         return dataclasses.replace(
             base,
             time=series["time"],
-            q=state[:, :, :k],
-            qd=state[:, :, k : 2 * k],
+            q=q,
+            qd=qd,
             euler_desired=series["euler_desired"],
             rotor_thrusts=series["rotor_thrusts"],
             joint_torques=series["joint_torques"],
@@ -110,8 +114,11 @@ def simulate_fast(run: RunSpec, progress: Progress | None = None, sink: Any = No
         run.safe_distance,
         sink=sink,
         chunk_result=chunk_result,
+        rotors=team.spec.quadrotor.n_rotors,
     )
     if run.rate is None:
+        if plant is not None:
+            raise ValueError("a plant of its own needs a sampled run (a control rate)")
         run_continuous_fast(
             team,
             x0,
@@ -139,6 +146,7 @@ def simulate_fast(run: RunSpec, progress: Progress | None = None, sink: Any = No
             plant_dt=solver.dt,
             use_desired_rate=run.filtered_rate,
             progress=progress,
+            plant=plant,
         )
     series = rec.series()
     extra: dict[str, Any] = {
@@ -147,8 +155,12 @@ def simulate_fast(run: RunSpec, progress: Progress | None = None, sink: Any = No
         "backend": "casadi-vm" if team.vm else "compiled",
         "jacobian_evaluations": rec.jacobian_evaluations,
         "build_time": build_time,
+        # "native" (the compiled RK4), or the plant's own ``engine`` name ("mujoco")
+        "plant": "native" if plant is None else str(getattr(plant, "engine", type(plant).__name__)),
         "pair_stats": rec.pair_stats,
     }
+    if team.agent_filter is not None:  # a per-agent safety filter's counters (cbf)
+        extra["safety_filter"] = team.safety_report()
     if sink is not None:
         extra["stream"] = sink
     result = dataclasses.replace(

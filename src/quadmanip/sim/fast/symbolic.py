@@ -41,6 +41,7 @@ from quadmanip.control.laws import (
     LawOutput,
     make_law,
 )
+from quadmanip.model.actuation import allocation_matrix
 from quadmanip.model.lean import LeanTerms, lean_terms
 from quadmanip.model.spec import AerialManipulatorSpec
 from quadmanip.model.symbolic import sx_euler_rate_matrix, sx_rotation_body
@@ -50,7 +51,6 @@ from quadmanip.sim.fast.plant import (
     cholesky_solve,
     drag_generalized_force,
     fault_input_size,
-    mixer,
     plant_acceleration,
     wind_functions,
 )
@@ -232,7 +232,7 @@ def closed_loop_symbols(
     qm = sx_euler_rate_matrix(q[3], q[4])
     force_body = rot.T @ u_f
     torque_body = ca.solve(qm.T, u_tau)
-    thrust_raw = ca.DM(np.linalg.pinv(mixer(spec))) @ ca.vertcat(force_body, torque_body)
+    thrust_raw = ca.DM(allocation_matrix(spec.quadrotor)) @ ca.vertcat(force_body, torque_body)
     thrust = ca.fmin(ca.fmax(thrust_raw, g["thrust_low"]), g["thrust_high"])
     torque = ca.fmin(ca.fmax(u_alpha, -g["torque_limit"]), g["torque_limit"])
     if f is None:
@@ -388,7 +388,7 @@ def sampled_functions(
     k = spec.n_dof
     p = spec.n_joints
     x = ca.SX.sym("x", 2 * k)
-    thrust = ca.SX.sym("thrust", 4)
+    thrust = ca.SX.sym("thrust", spec.quadrotor.n_rotors)
     torque = ca.SX.sym("torque", p)
     h = ca.SX.sym("h")
     qs, vs = ca.SX.sym("qs", k), ca.SX.sym("vs", k)

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from functools import lru_cache
-from typing import Any
+from typing import Any, TypeAlias
 
 import numpy as np
 import scipy.sparse as sp
@@ -29,14 +29,20 @@ from quadmanip.control.data import ControlOutput, Gains
 from quadmanip.control.laws import law_source_key, make_law
 from quadmanip.control.references import JointReference, SoftStart
 from quadmanip.model.spec import AerialManipulatorSpec
-from quadmanip.sim.fast import native, symbolic
+from quadmanip.sim.fast import loopkernel, native, symbolic
+from quadmanip.sim.fast.agentfilter import AgentFilterStage
+from quadmanip.sim.fast.joint_terms import JointReferenceTerms
 from quadmanip.sim.fast.messages import MessageTerms
 from quadmanip.sim.fast.pairs import Pairs, PairTerms, flat_index
+from quadmanip.sim.fast.pointers import PointerCache, data_pointer
 from quadmanip.sim.fast.vm import load_library, vm_selected
+from quadmanip.sim.layout import StateLayout
 from quadmanip.sim.signals import Actuation, Signals
 
 __all__ = ["FastTeam", "Pairs", "continuous_library", "sampled_library"]
 
+Array: TypeAlias = np.ndarray
+Kernel: TypeAlias = native.BatchFunction
 #: Up to this many agents: all-pairs search and a dense Jacobian (as control.avoidance).
 SMALL_TEAM = 63
 #: Up to this many agents the graph products are dense (faster than sparse ones there).
@@ -88,13 +94,14 @@ def sampled_library(
 
     def build() -> tuple[list[Any], Any]:
         control, step, mass = symbolic.sampled_functions(spec, law)
-        return [control, step, mass], step
+        # with the small-team loop's pieces: native.py adds its C driver (loopkernel.py)
+        return [control, step, mass, *loopkernel.loop_functions()], step
 
     key = _index_key(repr(spec), law, source)
     return load_library(build, tag="cl_samp", robot=spec.name, key=key, vm=vm)
 
 
-class FastTeam(PairTerms, MessageTerms):
+class FastTeam(AgentFilterStage, PairTerms, MessageTerms, JointReferenceTerms):
     """n agents' closed loop on compiled kernels; stands in for :class:`Team` in the loops.
 
     ``law``: the registered control law's name (:mod:`quadmanip.control.laws`), its own
@@ -155,11 +162,13 @@ class FastTeam(PairTerms, MessageTerms):
                 f"law {law!r} ({', '.join(self.law.parameters) or 'none'})"
             )
         self.memory_size = int(self.law.memory_size(k))
-        self.width = (
-            2 * k
-            + (3 if self.filtered_rate else 0)
-            + (self.memory_size if mode == "continuous" else 0)
+        #: the state's columns by name: [q, q̇(, z_φ)(, m)] (sampled runs: [q, q̇])
+        self.layout = StateLayout(
+            k,
+            3 if self.filtered_rate else 0,
+            self.memory_size if mode == "continuous" else 0,
         )
+        self.width = self.layout.width
         self.gains = gains
         self.offsets = np.ascontiguousarray(offsets, dtype=float)
         self.joint_reference = joint_reference
@@ -196,8 +205,10 @@ class FastTeam(PairTerms, MessageTerms):
         self._ref_cache: dict[Any, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self._ref_last: tuple[float, tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None
         self.faults: Any = None  # quadmanip.sim.fast.faults.FastFaults, or None
+        self.tracking: Any = None  # quadmanip.sim.fast.tracking.TrackingStage, or None
         self.faulty_kernel = mode == "continuous" and kernel != "nominal"
         self._neutral_f: np.ndarray | None = None
+        self._pointer = PointerCache()  # the constant inputs' addresses (par, α_d)
         #: True: the kernels run in CasADi's VM (solver.backend "casadi-vm", or no C)
         self.vm = vm_selected()
         if mode == "continuous":
@@ -249,86 +260,67 @@ class FastTeam(PairTerms, MessageTerms):
             )
         )
 
-    # ------------------------------------------------------------------ references
-    def reference(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(α_d, α̇_d, [α_d, α̇_d]) for all agents at t, each (n, ·), C-contiguous."""
-        jr = self.joint_reference
-        if self._ref_last is not None and self._ref_last[0] == t:
-            return self._ref_last[1]
-        key: Any = None
-        if jr.shape == "step":
-            key = t >= jr.switch_time
-            hit = self._ref_cache.get(key)
-            if hit is not None:
-                return hit
-        alpha_d, alpha_d_rate = jr(t)
-        alpha_d = np.ascontiguousarray(np.broadcast_to(alpha_d, (self.n, self.p)), dtype=float)
-        alpha_d_rate = np.ascontiguousarray(
-            np.broadcast_to(alpha_d_rate, (self.n, self.p)), dtype=float
-        )
-        out = (alpha_d, alpha_d_rate, np.concatenate([alpha_d, alpha_d_rate], axis=1))
-        if key is not None:
-            for arr in out:
-                arr.setflags(write=False)
-            self._ref_cache[key] = out
-        self._ref_last = (t, out)  # asked several times per evaluation
-        return out
-
     # ------------------------------------------------------------------ one evaluation
     def split(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        k = self.n_dof
-        return x[:, :k], x[:, k : 2 * k]
+        """(q, q̇) of the state x (n, width): views (:class:`StateLayout`)."""
+        layout = self.layout
+        return x[:, layout.q], x[:, layout.qd]
 
-    def _inputs(self, t: float, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, Pairs]:
-        """(x̂, w, pairs) at (t, x): the agents' estimates, what they hear (under the
-        faults, if any) and the pairs they sense (at the estimated positions)."""
+    def _inputs(
+        self, t: float, x: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, Pairs, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """(x̂, w, pairs, reference) at (t, x): the agents' estimates, what they hear
+        (under the faults, if any), the pairs they sense (at the estimated positions) and
+        :meth:`reference` at t (α_d, α̇_d and the kernels' input of both)."""
         fs = self.faults
         xs = x if fs is None else fs.sensed(t, x)
         q, qd = self.split(xs)
-        alpha_d, alpha_d_rate, _ = self.reference(t)
-        pairs = self.pairs(q[:, 0:3])
+        reference = self.reference(t)
+        alpha_d, alpha_d_rate, _ = reference
+        pairs = self.pairs(q[:, self.layout.position])
         w = self.messages(t, q, qd, alpha_d, alpha_d_rate, pairs, xs)
         if fs is not None:
             w = fs.adjust_messages(t, x, xs, w, self.soft_start(t))
-        return xs, w, pairs
+        if self.tracking is not None:  # the leader and the moving shape (.tracking)
+            w = self.tracking.adjust(t, q, qd, w, self.soft_start(t))
+        w = self.filter_messages(t, q, qd, w, pairs)  # a per-agent safety filter's Δw_f
+        return xs, w, pairs, reference
 
-    def _call(
-        self, fun: native.BatchFunction, t: float, x: np.ndarray, w: np.ndarray, par: np.ndarray
-    ) -> np.ndarray:
-        """A continuous kernel on the true state x (plus the fault input, if it has one)."""
-        ref = self.reference(t)[2]
+    def _call(self, fun: Kernel, t: float, x: Array, w: Array, ref: Array, par: Array) -> Array:
+        """A continuous kernel on the true state x (plus the fault input, if it has one);
+        ``ref`` the kernels' reference input at t (:meth:`reference`'s third)."""
         arrays: tuple[np.ndarray, ...] = (x, w, ref, par)
+        pointers = [data_pointer(x), data_pointer(w), self._pointer(ref), self._pointer(par)]
         if self.faulty_kernel:
             f = self.faults.kernel_input(t, x) if self.faults is not None else self._neutral_f
             assert f is not None
             arrays = (*arrays, f)
-        return fun.call_block(self.n, arrays, [a.ctypes.data for a in arrays])
+            pointers.append(data_pointer(f))
+        return fun.call_block(self.n, arrays, pointers)
 
     def _evaluate(self, t: float, x: np.ndarray, par: np.ndarray) -> np.ndarray:
-        _, w, _ = self._inputs(t, x)
-        return self._call(self._rhs, t, x, w, par)
+        _, w, _, reference = self._inputs(t, x)
+        return self._call(self._rhs, t, x, w, reference[2], par)
 
     # ------------------------------------------------------------------ continuous loop
     def initial_state(self, q0: np.ndarray, qd0: np.ndarray) -> np.ndarray:
         """As Team.initial_state: the φ_d filter at rest on φ_d(0) (no start-up kick), and
         the law's memory at its start value (``LawOutput.memory_start``)."""
-        parts = [q0, qd0]
-        mem = self.memory_size
-        if not (self.filtered_rate or mem):
-            return np.concatenate(parts, axis=1)
-        z = np.zeros((self.n, 3 if self.filtered_rate else 0))
-        x = np.ascontiguousarray(np.concatenate([q0, qd0, z, np.zeros((self.n, mem))], axis=1))
+        layout = self.layout
+        x = np.zeros((self.n, layout.width))
+        x[:, layout.q], x[:, layout.qd] = q0, qd0
+        if not (layout.filter_size or layout.memory_size):
+            return x
         par = self._parameters(False, self.tau)
         offsets = self._rhs.offsets
-        if mem:  # the memory first: φ_d(0) is the law's at its start memory
+        if layout.memory_size:  # the memory first: φ_d(0) is the law's at its start memory
             block = self._evaluate(0.0, x, par)
-            x[:, x.shape[1] - mem :] = block[:, offsets[7] : offsets[8]]
-        if self.filtered_rate:
+            x[:, layout.memory] = block[:, offsets[7] : offsets[8]]
+        if layout.filter_size:
+            # the filter's state z_φ at rest on φ_d(0); the memory stays the start value
             block = self._evaluate(0.0, x, par)
-            parts.append(block[:, offsets[1] : offsets[2]])
-        if mem:
-            parts.append(x[:, x.shape[1] - mem :])
-        return np.concatenate(parts, axis=1)
+            x[:, layout.filter] = block[:, offsets[1] : offsets[2]]
+        return x
 
     def signals(
         self, block: np.ndarray, offsets: np.ndarray, order: tuple[int, ...], alpha_d: np.ndarray
@@ -396,9 +388,9 @@ class FastTeam(PairTerms, MessageTerms):
         n, m, width = self.n, self.m, self.width
         size = n * width
         x = np.ascontiguousarray(x, dtype=float).reshape(n, width)
-        xs, w, pairs = self._inputs(t, x)
-        positions = xs[:, 0:3]
-        block = self._call(self._jac, t, x, w, self.par)
+        xs, w, pairs, reference = self._inputs(t, x)
+        positions = xs[:, self.layout.position]
+        block = self._call(self._jac, t, x, w, reference[2], self.par)
         jx, jw = block[:, : self._nnz_x], block[:, self._nnz_x :]
         scale = self.soft_start(t)
         fs = self.faults
@@ -411,6 +403,9 @@ class FastTeam(PairTerms, MessageTerms):
                 corr = fs.jacobian_correction(t, scale, dense=True)
                 if corr is not None:
                     dw += corr
+            if self.tracking is not None:
+                index, values = self.tracking.jacobian_dense(t, scale, size)
+                dw.flat[index] += values
             e = np.zeros((size, n * m))
             e.flat[self._jw_flat] = jw.ravel()
             out = e @ dw
@@ -423,6 +418,8 @@ class FastTeam(PairTerms, MessageTerms):
             corr = fs.jacobian_correction(t, scale, dense=False)
             if corr is not None:
                 dw_sparse = dw_sparse + corr
+        if self.tracking is not None:
+            dw_sparse = dw_sparse + self.tracking.jacobian_sparse(t, scale)
         e_sparse = sp.csr_matrix((jw.ravel(), self._jw_index), shape=(size, n * m))
         diag = sp.csr_matrix((jx.ravel(), self._jx_index), shape=(size, size))
         return (diag + e_sparse @ dw_sparse).tocsc()
@@ -467,9 +464,12 @@ class FastTeam(PairTerms, MessageTerms):
             xs = fs.sensed(t, x)
             q, qd = self.split(xs)
             if fs.noise is not None:
-                pairs = self.pairs(np.ascontiguousarray(q[:, 0:3]))
+                pairs = self.pairs(np.ascontiguousarray(q[:, self.layout.position]))
             w = self.messages(t, q, qd, alpha_d, alpha_d_rate, pairs, xs)
             w = fs.adjust_messages(t, x, xs, w, self.soft_start(t))
+        if self.tracking is not None:  # the leader and the moving shape (.tracking)
+            w = self.tracking.adjust(t, q, qd, w, self.soft_start(t))
+        w = self.filter_messages(t, q, qd, w, pairs)  # a per-agent safety filter's Δw_f
         q = np.ascontiguousarray(q)
         qd = np.ascontiguousarray(qd)
         z = np.ascontiguousarray(memory) if memory is not None else np.zeros((self.n, 3))
@@ -478,7 +478,9 @@ class FastTeam(PairTerms, MessageTerms):
         if mem:
             m = np.zeros((self.n, mem)) if law_memory is None else law_memory
             arrays = (*arrays, np.ascontiguousarray(m, dtype=float))
-        block = self._control.call_block(self.n, arrays, [a.ctypes.data for a in arrays])
+        pointers = [data_pointer(a) for a in arrays[:4]] + [self._pointer(ref), self._pointer(par)]
+        pointers += [data_pointer(a) for a in arrays[6:]]  # the law's memory
+        block = self._control.call_block(self.n, arrays, pointers)
         # outputs: thrust, thrust_raw, torque, torque_raw, φ_d, u(, m_next, m_start)
         sig = self.signals(block, self._control.offsets, (4, 0, 1, 2, 3, 5), alpha_d)
         if not mem:

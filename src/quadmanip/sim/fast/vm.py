@@ -101,6 +101,8 @@ class VMLibrary:
     path = None
     indexed = False
     compiled = False
+    #: no small-team C loop in the VM: run_sampled_fast runs its Python loop there
+    team_loop = None
 
     def __init__(
         self,

@@ -22,13 +22,25 @@ The summary's ``faults`` entry is analysis: :func:`quadmanip.analysis.faults.fau
 
 from __future__ import annotations
 
+import importlib
+from typing import TYPE_CHECKING, Any
+
+# Importing these registers the built-in parts (wind; ideal, delayed, lossy; ideal, noise,
+# range), as before.
 from quadmanip.sim.faults.common import counter_generator
 from quadmanip.sim.faults.disturbance import AirFlow, Bodies, BodyForce, Disturbance, WindField
 from quadmanip.sim.faults.exchange import Drops, Exchange, History, message_times
-from quadmanip.sim.faults.failures import FaultMonitor, Timeline
-from quadmanip.sim.faults.report import fault_report
 from quadmanip.sim.faults.sensing import Sensing, SensingNoise
 from quadmanip.sim.faults.wind import Wind, body_kinematics, drag_coefficients
+
+if TYPE_CHECKING:  # what mypy and editors see; at run time each comes from _LAZY
+    from quadmanip.sim.faults.failures import FaultMonitor, Timeline
+    from quadmanip.sim.faults.report import fault_report
+
+#: Public name -> its module, imported on first access (PEP 562): :mod:`.failures` needs
+#: the monitor's SciPy k-d tree, which ``quadmanip check`` (it imports :mod:`.disturbance`)
+#: should not pay for.
+_LAZY = {"FaultMonitor": "failures", "Timeline": "failures", "fault_report": "report"}
 
 __all__ = [
     "AirFlow",
@@ -50,3 +62,17 @@ __all__ = [
     "fault_report",
     "message_times",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    """Import a public name's module on first access and cache the name here."""
+    module = _LAZY.get(name)
+    if module is None:  # a submodule not yet imported, or a typo
+        raise AttributeError(f"module 'quadmanip.sim.faults' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

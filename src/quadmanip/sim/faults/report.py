@@ -15,6 +15,7 @@ from quadmanip.sim.faults.disturbance import AirFlow
 from quadmanip.sim.faults.exchange import Drops, message_counts
 from quadmanip.sim.faults.failures import Timeline
 from quadmanip.sim.faults.wind import Wind
+from quadmanip.sim.layout import POSITION
 
 ForceAt = Callable[[float, np.ndarray, np.ndarray], "np.ndarray | None"]
 
@@ -45,8 +46,8 @@ def fault_report(
             assert f is not None
             forces.append(np.linalg.norm(f[:, 0:3], axis=1))
             if air:
-                at = wind.air_velocity(float(tm), q[m][:, 0:3])
-                speeds.append(np.linalg.norm(np.broadcast_to(at, q[m][:, 0:3].shape), axis=1))
+                at = wind.air_velocity(float(tm), q[m][:, POSITION])
+                speeds.append(np.linalg.norm(np.broadcast_to(at, q[m][:, POSITION].shape), axis=1))
         if isinstance(wind, Wind):
             out["wind"] = {
                 "max_wind_speed": float(np.max(speeds)),

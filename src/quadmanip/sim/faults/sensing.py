@@ -25,6 +25,10 @@ import numpy as np
 from quadmanip.control.references import smoothstep
 from quadmanip.registry import register
 from quadmanip.sim.faults.common import LRU, RANGE_FADE, STREAM_NOISE, counter_generator
+from quadmanip.sim.layout import POSE, POSITION, layout_of
+
+#: The columns of a noise sample z (n, 9): [p (3), φ θ ψ (3), ṗ (3)].
+NOISE_POSE, NOISE_POSITION, NOISE_VELOCITY = slice(0, 6), slice(0, 3), slice(6, 9)
 
 
 @runtime_checkable
@@ -114,8 +118,8 @@ def sense(
     z = noise(t)
     q = q.copy()
     qd = qd.copy()
-    q[:, 0:6] += z[:, 0:6]
-    qd[:, 0:3] += z[:, 6:9]
+    q[:, POSE] += z[:, NOISE_POSE]
+    qd[:, POSITION] += z[:, NOISE_VELOCITY]
     return q, qd
 
 
@@ -125,8 +129,8 @@ def sense_state(noise: SensingNoise | None, t: float, x: np.ndarray, n_dof: int)
         return x
     z = noise(t)
     out = np.array(x, dtype=float, order="C")
-    out[:, 0:6] += z[:, 0:6]
-    out[:, n_dof : n_dof + 3] += z[:, 6:9]
+    out[:, POSE] += z[:, NOISE_POSE]
+    out[:, layout_of(n_dof).velocity] += z[:, NOISE_VELOCITY]
     return out
 
 
