@@ -282,24 +282,15 @@ class AerialManipulator:
         return {f"{i + 1}{j + 1}": matrix[..., s[i], s[j]] for i in range(3) for j in range(3)}
 
     # ----------------------------------------------------------------- geometry
-    @cached_property
-    def _poses(self) -> Batched:
-        sym = self._sym
-        outs = []
-        for body in sym.bodies:
-            outs += [body.origin, body.com, ca.vec(body.rotation)]
-        return Batched(ca.Function("poses", [sym.q], outs), ("q",))
-
     @property
     def body_names(self) -> list[str]:
-        return [b.name for b in self._sym.bodies]
+        from quadmanip.model.kinematics import kinematics_for  # it builds on Batched, here
+
+        return kinematics_for(self.spec).body_names
 
     def body_poses(self, q: ArrayLike) -> dict[str, dict[str, np.ndarray]]:
-        """World origin, centre of mass and rotation of every body (for figures)."""
-        outs = self._poses(q)
-        poses = {}
-        for k, name in enumerate(self.body_names):
-            origin, com, rot = outs[3 * k : 3 * k + 3]
-            rot = rot.reshape(rot.shape[:-1] + (3, 3), order="F")
-            poses[name] = {"origin": origin, "com": com, "rotation": rot}
-        return poses
+        """World origin, centre of mass and rotation of every body (for figures), from the
+        kinematics alone (:mod:`quadmanip.model.kinematics`)."""
+        from quadmanip.model.kinematics import kinematics_for
+
+        return kinematics_for(self.spec).body_poses(q)

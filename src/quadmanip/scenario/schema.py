@@ -57,6 +57,7 @@ from quadmanip.scenario.schema_graph import GraphConfig
 from quadmanip.scenario.schema_plant import PlantConfig, PlantSection
 from quadmanip.scenario.schema_robot import RobotSource
 from quadmanip.scenario.schema_transport import ReferenceConfig, ShapeChangeConfig
+from quadmanip.sim import fault_table  # the fault predicates, shared with the plain table
 
 if TYPE_CHECKING:  # one alias a line: mypy takes no chained assignment for a type
     LawName = str
@@ -304,11 +305,7 @@ class WindConfig(_Strict):
 
     @property
     def active(self) -> bool:
-        return (
-            any(v != 0.0 for v in self.velocity)
-            or any(any(v != 0.0 for v in g.velocity) for g in self.gusts)
-            or self.turbulence.intensity > 0.0
-        )
+        return fault_table.wind_active(self)
 
 
 class DisturbanceConfig(_Strict):
@@ -363,18 +360,17 @@ class FaultsConfig(_Strict):
 
     @property
     def noise_active(self) -> bool:
-        s = self.sensing
-        return s.position_noise > 0.0 or s.velocity_noise > 0.0 or s.attitude_noise > 0.0
+        return fault_table.noise_active(self)
 
     @property
     def disturbance_active(self) -> bool:
         """Whether external forces act: the wind, or any other registered disturbance."""
-        return self.wind.active if self.disturbance.kind == "wind" else True
+        return fault_table.disturbance_active(self)
 
     @property
     def messages_active(self) -> bool:
         """Whether messages are delayed or dropped (the consensus sees stale values)."""
-        return self.message_delay > 0.0 or self.drop_probability > 0.0
+        return fault_table.messages_active(self)
 
     @property
     def any_active(self) -> bool:

@@ -16,6 +16,10 @@ from types import MappingProxyType
 from typing import Any
 
 __all__ = [
+    "disturbance_active",
+    "messages_active",
+    "noise_active",
+    "wind_active",
     "AgentFailure",
     "DisturbanceChoice",
     "Drag",
@@ -33,6 +37,31 @@ Vector = tuple[float, float, float]
 def _vector(value: Any) -> Vector:
     x, y, z = (float(v) for v in value)
     return (x, y, z)
+
+
+def wind_active(wind: Any) -> bool:
+    """Whether a wind table (this one or the schema's ``[faults.wind]``) blows at all."""
+    return (
+        any(v != 0.0 for v in wind.velocity)
+        or any(any(v != 0.0 for v in g.velocity) for g in wind.gusts)
+        or wind.turbulence.intensity > 0.0
+    )
+
+
+def noise_active(faults: Any) -> bool:
+    """Whether any sensing noise is set (a fault table or the schema's ``[faults]``)."""
+    s = faults.sensing
+    return s.position_noise > 0.0 or s.velocity_noise > 0.0 or s.attitude_noise > 0.0
+
+
+def disturbance_active(faults: Any) -> bool:
+    """Whether external forces act: the wind, or any other registered disturbance."""
+    return faults.wind.active if faults.disturbance.kind == "wind" else True
+
+
+def messages_active(faults: Any) -> bool:
+    """Whether messages are delayed or dropped (the consensus sees stale values)."""
+    return faults.message_delay > 0.0 or faults.drop_probability > 0.0
 
 
 @dataclass(frozen=True)
@@ -103,11 +132,7 @@ class WindTable:
 
     @property
     def active(self) -> bool:
-        return (
-            any(v != 0.0 for v in self.velocity)
-            or any(any(v != 0.0 for v in g.velocity) for g in self.gusts)
-            or self.turbulence.intensity > 0.0
-        )
+        return wind_active(self)
 
 
 @dataclass(frozen=True)
@@ -133,18 +158,15 @@ class FaultTable:
 
     @property
     def noise_active(self) -> bool:
-        s = self.sensing
-        return s.position_noise > 0.0 or s.velocity_noise > 0.0 or s.attitude_noise > 0.0
+        return noise_active(self)
 
     @property
     def disturbance_active(self) -> bool:
-        """Whether external forces act: the wind, or any other registered disturbance."""
-        return self.wind.active if self.disturbance.kind == "wind" else True
+        return disturbance_active(self)
 
     @property
     def messages_active(self) -> bool:
-        """Whether messages are delayed or dropped (the consensus sees stale values)."""
-        return self.message_delay > 0.0 or self.drop_probability > 0.0
+        return messages_active(self)
 
     @classmethod
     def of(cls, section: Any) -> FaultTable:
