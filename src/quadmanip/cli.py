@@ -307,6 +307,13 @@ def _simulate_and_write(
         if isinstance(value, float):
             value = f"{value:.6g}"
         print(f"  {key:24s} {value}")
+    flt = summary.get("safety_filter")
+    if isinstance(flt, dict):  # a per-agent safety filter's counters (issue 13)
+        print(
+            f"  {'safety_filter':24s} active in {flt.get('active_evaluations', 0)} of "
+            f"{flt.get('evaluations', 0)} evaluations, {flt.get('infeasible_evaluations', 0)} "
+            f"infeasible, largest correction {float(flt.get('max_correction') or 0.0):.3g} N"
+        )
     for line in notes:
         print(line)
     for e in (e for e in summary["events"] if e["kind"] == "body_collision"):  # issue 13
