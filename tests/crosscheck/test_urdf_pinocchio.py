@@ -109,9 +109,11 @@ def test_urdf_matches_pinocchio(case: str) -> None:
         np.testing.assert_allclose(c @ qd + g, h_pin, rtol=0, atol=1e-9)
 
 
-def test_a_dropped_joint_rotation_is_caught() -> None:
+def test_a_dropped_joint_rotation_is_caught(monkeypatch: pytest.MonkeyPatch) -> None:
     """The comparison has teeth: Hextilt with its joints' rpy ignored disagrees."""
     import dataclasses
+
+    monkeypatch.setenv("QUADMANIP_NO_COMPILE", "1")  # CasADi's VM: no C build for one M(q)
 
     path = example_robot(HEXTILT)
     robot = AerialManipulator.from_urdf(path, rotors="hex", arm_length=0.25)
@@ -122,4 +124,5 @@ def test_a_dropped_joint_rotation_is_caught() -> None:
     wrong = AerialManipulator(dataclasses.replace(robot.spec, links=links))
     engine = PinocchioURDF(path, robot.spec.gravity)
     q, qd = next(random_states(robot.n_dof, count=1, seed=2))
-    assert np.abs(wrong.dynamics_terms(q, qd)[0] - engine.terms(q, qd)[0]).max() > 1e-6
+    # M alone (no Christoffel symbols to build for an 11-DOF robot): the rpy shows there
+    assert np.abs(wrong.mass_matrix(q) - engine.terms(q, qd)[0]).max() > 1e-6
