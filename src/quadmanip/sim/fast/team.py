@@ -276,22 +276,15 @@ class FastTeam(AgentFilterStage, PairTerms, MessageTerms, JointReferenceTerms):
         xs = x if fs is None else fs.sensed(t, x)
         q, qd = self.split(xs)
         reference = self.reference(t)
+        alpha_d, alpha_d_rate, _ = reference
         pairs = self.pairs(q[:, self.layout.position])
-        w = self._heard(t, x, xs, pairs)
-        return xs, w, pairs, reference
-
-    def _heard(self, t: float, x: Array, xs: Array, pairs: Pairs) -> Array:
-        """w: the messages at the estimates ``xs``, then each stage that changes what the
-        agents hear: the faults' stale links, the leader and the moving shape (.tracking),
-        a per-agent safety filter's Δw_f (.agentfilter)."""
-        q, qd = self.split(xs)
-        alpha_d, alpha_d_rate, _ = self.reference(t)  # cached for t
         w = self.messages(t, q, qd, alpha_d, alpha_d_rate, pairs, xs)
-        if self.faults is not None:
-            w = self.faults.adjust_messages(t, x, xs, w, self.soft_start(t))
-        if self.tracking is not None:
+        if fs is not None:
+            w = fs.adjust_messages(t, x, xs, w, self.soft_start(t))
+        if self.tracking is not None:  # the leader and the moving shape (.tracking)
             w = self.tracking.adjust(t, q, qd, w, self.soft_start(t))
-        return self.filter_messages(t, q, qd, w, pairs)
+        w = self.filter_messages(t, q, qd, w, pairs)  # a per-agent safety filter's Δw_f
+        return xs, w, pairs, reference
 
     def _call(self, fun: Kernel, t: float, x: Array, w: Array, ref: Array, par: Array) -> Array:
         """A continuous kernel on the true state x (plus the fault input, if it has one);
@@ -464,11 +457,19 @@ class FastTeam(AgentFilterStage, PairTerms, MessageTerms, JointReferenceTerms):
         a law without memory)."""
         fs = self.faults
         alpha_d, alpha_d_rate, ref = self.reference(t)
-        xs = x if fs is None else fs.sensed(t, x)
-        q, qd = self.split(xs)
-        if fs is not None and fs.noise is not None:
-            pairs = self.pairs(np.ascontiguousarray(q[:, self.layout.position]))
-        w = self._heard(t, x, xs, pairs)
+        if fs is None:
+            q, qd = self.split(x)
+            w = self.messages(t, q, qd, alpha_d, alpha_d_rate, pairs, x)
+        else:
+            xs = fs.sensed(t, x)
+            q, qd = self.split(xs)
+            if fs.noise is not None:
+                pairs = self.pairs(np.ascontiguousarray(q[:, self.layout.position]))
+            w = self.messages(t, q, qd, alpha_d, alpha_d_rate, pairs, xs)
+            w = fs.adjust_messages(t, x, xs, w, self.soft_start(t))
+        if self.tracking is not None:  # the leader and the moving shape (.tracking)
+            w = self.tracking.adjust(t, q, qd, w, self.soft_start(t))
+        w = self.filter_messages(t, q, qd, w, pairs)  # a per-agent safety filter's Δw_f
         q = np.ascontiguousarray(q)
         qd = np.ascontiguousarray(qd)
         z = np.ascontiguousarray(memory) if memory is not None else np.zeros((self.n, 3))
